@@ -1,0 +1,122 @@
+"""Cloth domain: passing a single pole, covering two cylinders, and the pull-turn model-accuracy task.
+
+Geometry follows the paper's scenarios (the authors' scene files, adapted to MuJoCo with z up). The
+cloth is simulated at 2.5 cm vertex spacing (13 x 21 for 0.3 x 0.5 m, 17 x 17 for 0.4 x 0.4 m):
+finer grids cost 2-5x more simulation time for the same behaviour.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control.utils import containers
+
+from dirigid_suite import scene_parts as parts
+from dirigid_suite.loading import task_factory
+from dirigid_suite.spec import Bounds, GoalSpec, ObjectSpec, SceneSpec, ScriptSegment
+
+SUITE = containers.TaggedTasks()
+
+# The paper prints 1.667; the authors' parameter files use 1.1667, which is what its figures show.
+GAMMA_S = 1.1667
+
+
+def passing_single_pole_scene() -> SceneSpec:
+    """A 0.3 x 0.5 m cloth held at two corners is carried past a pole onto a low table (Fig. 7b)."""
+    obj = ObjectSpec("cloth", size=(0.3, 0.5), count=(13, 21), center=(0.21, 0.0, 0.3005))
+    xs = -0.375 + 0.025 * np.arange(8)
+    ys = -0.2375 + 0.025 * np.arange(20)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    targets = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, 0.2005 + 0.005)], axis=1)
+    return SceneSpec(
+        name="cloth.passing_single_pole",
+        object=obj,
+        grippers=(
+            parts.cloth_corner_gripper("left", obj, (0.06, -0.25)),
+            parts.cloth_corner_gripper("right", obj, (0.06, 0.25)),
+        ),
+        obstacles=(
+            parts.floor(0.0),
+            parts.vertical_cylinder("pole", (0.0, 0.0, 0.32), 0.04, 0.7, style="pole"),
+            parts.table(0.2005, (-0.28, 0.0), (0.105, 0.26), thickness=0.2005),
+        ),
+        goal=GoalSpec("cover", targets=targets, cover_distance=0.025, success_threshold=0.0),
+        bounds=Bounds((-0.5, -0.4, 0.0), (0.45, 0.4, 0.6), 0.025),
+        time_limit_steps=250,
+        gamma_s=GAMMA_S,
+    )
+
+
+def covering_two_cylinders_scene() -> SceneSpec:
+    """A 0.4 x 0.4 m cloth held at two corners covers a standing and a lying cylinder (Fig. 9)."""
+    obj = ObjectSpec("cloth", size=(0.4, 0.4), count=(17, 17), center=(-0.18, 0.0, 0.5105))
+    stand_c, stand_r, stand_h = (-0.4, 0.0, 0.3505), 0.1, 0.3
+    lie_c, lie_r = (-0.54, -0.005, 0.5705), 0.035
+    disc = parts.disc_points((stand_c[0], stand_c[1], stand_c[2] + stand_h / 2), stand_r, stand_r / 8)
+    # The lying cylinder's upper and far side: angles 150-360 deg, right-handed about +y from +x,
+    # over the cloth's width.
+    ang = np.deg2rad(np.arange(150, 361, 15))
+    ys = lie_c[1] + np.arange(-0.2, 0.2001, 0.025)
+    a, y = np.meshgrid(ang, ys, indexing="ij")
+    ring = np.stack(
+        [lie_c[0] + 0.0425 * np.cos(a).ravel(), y.ravel(), lie_c[2] - 0.0425 * np.sin(a).ravel()], axis=1
+    )
+    return SceneSpec(
+        name="cloth.covering_two_cylinders",
+        object=obj,
+        grippers=(
+            parts.cloth_corner_gripper("left", obj, (0.02, -0.2)),
+            parts.cloth_corner_gripper("right", obj, (0.02, 0.2)),
+        ),
+        obstacles=(
+            parts.floor(0.0),
+            parts.vertical_cylinder("standing_cylinder", stand_c, stand_r, stand_h),
+            parts.horizontal_cylinder_y("lying_cylinder", lie_c, lie_r, 0.8),
+        ),
+        goal=GoalSpec("cover", targets=np.concatenate([disc, ring]), cover_distance=0.025,
+                      success_threshold=0.0),
+        bounds=Bounds((-0.7, -0.45, 0.1), (0.2, 0.45, 0.8), 0.03),
+        time_limit_steps=350,
+        gamma_s=GAMMA_S,
+    )
+
+
+def pull_turn_scene() -> SceneSpec:
+    """Model accuracy (Fig. 5): a cloth on a table, pulled by one edge, turned over, pulled back."""
+    obj = ObjectSpec("cloth", size=(0.3, 0.5), count=(13, 21), center=(0.0, 0.0, 0.7025))
+    v = 0.002
+    pull = (v, 0, 0, 0, 0, 0)
+    # Turning: each gripper rotates about +y (lifting the cloth behind it) while rising 1 mm a step.
+    turn = (0, 0, 0.001, 0, 0.05, 0)
+    back = (-v, 0, 0, 0, 0, 0)
+    return SceneSpec(
+        name="cloth.pull_turn",
+        object=obj,
+        grippers=(
+            parts.cloth_corner_gripper("left", obj, (0.15, -0.25)),
+            parts.cloth_corner_gripper("right", obj, (0.15, 0.25)),
+        ),
+        obstacles=(parts.table(0.7, (0.4, 0.0), (1.0, 0.5)),),
+        goal=GoalSpec("none"),
+        bounds=Bounds((-0.6, -0.5, 0.7), (1.4, 0.5, 1.0), 0.05),
+        time_limit_steps=550,
+        gamma_s=GAMMA_S,
+        script=(
+            ScriptSegment(230, pull + pull, "pull"),
+            ScriptSegment(63, turn + turn, "turn"),
+            ScriptSegment(257, back + back, "pull back"),
+        ),
+    )
+
+
+SCENES = {
+    "passing_single_pole": passing_single_pole_scene,
+    "covering_two_cylinders": covering_two_cylinders_scene,
+    "pull_turn": pull_turn_scene,
+}
+
+
+passing_single_pole = task_factory(SUITE, SCENES, "passing_single_pole", ("control", "stretching"))
+covering_two_cylinders = task_factory(
+    SUITE, SCENES, "covering_two_cylinders", ("control", "task_performance")
+)
+pull_turn = task_factory(SUITE, SCENES, "pull_turn", ("model_accuracy",))

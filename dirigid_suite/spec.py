@@ -1,0 +1,207 @@
+"""Scenes as data: frozen descriptions from which every task is built.
+
+A task is fully described by a :class:`SceneSpec`: the deformable object, the grippers and what they
+grasp, the static obstacles, the goal and the bounds of the desired-motion grid. The registered tasks
+are instances of it; a user's own task is another instance passed to
+:func:`dirigid_suite.load_scene`. All lengths are metres, angles radians, poses in the world frame
+(z up), quaternions ``wxyz``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import numpy as np
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+OBSTACLE_KINDS = ("halfspace", "box", "cylinder", "capsule", "sphere")
+
+
+@dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """A static primitive obstacle.
+
+    ``size`` follows MuJoCo's geom convention:
+
+    - ``box``: half extents ``(hx, hy, hz)``;
+    - ``cylinder`` / ``capsule``: ``(radius, half_length)``, axis along the local z axis;
+    - ``sphere``: ``(radius,)``;
+    - ``halfspace``: ``()``; the solid is the side below the plane through ``pos`` whose outward
+      normal is the local z axis (a floor or an infinite table top).
+    """
+
+    name: str
+    kind: Literal["halfspace", "box", "cylinder", "capsule", "sphere"]
+    pos: Vec3
+    size: tuple[float, ...] = ()
+    quat: Quat = (1.0, 0.0, 0.0, 0.0)
+    style: str = "obstacle"
+
+    # ``style`` names an MJCF default class of assets/mjcf/common/obstacles.xml ("obstacle", "table",
+    # "floor", "pole"): it sets the look and the contact parameters, the spec sets the geometry.
+
+    def __post_init__(self) -> None:
+        if self.kind not in OBSTACLE_KINDS:
+            raise ValueError(f"obstacle {self.name!r}: kind {self.kind!r} is not one of {OBSTACLE_KINDS}")
+        expected = {"halfspace": 0, "box": 3, "cylinder": 2, "capsule": 2, "sphere": 1}[self.kind]
+        if len(self.size) != expected:
+            raise ValueError(
+                f"obstacle {self.name!r}: a {self.kind} needs {expected} size values, got {self.size!r}"
+            )
+        if any(s <= 0 for s in self.size):
+            raise ValueError(f"obstacle {self.name!r}: sizes must be positive, got {self.size!r}")
+        if len(self.pos) != 3 or len(self.quat) != 4:
+            raise ValueError(f"obstacle {self.name!r}: pos needs 3 values and quat 4 (wxyz)")
+
+    def rotation(self) -> np.ndarray:
+        """(3, 3) rotation matrix of the obstacle frame in the world frame."""
+        w, x, y, z = np.asarray(self.quat, dtype=float) / np.linalg.norm(self.quat)
+        return np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectSpec:
+    """The deformable object: a rope (``dim=1``) or a cloth (``dim=2``) flex grid.
+
+    The rope lies along ``axis`` (a world unit vector) with ``count[0]`` vertices spanning
+    ``size[0]``; the cloth lies flat (normal +z) with ``count`` vertices spanning ``size`` in x and y.
+    ``center`` is the centre of the rest shape. ``material`` names an entry of
+    :data:`dirigid_suite.materials.MATERIALS`.
+    """
+
+    kind: Literal["rope", "cloth"]
+    size: tuple[float, ...]
+    count: tuple[int, ...]
+    center: Vec3
+    axis: Vec3 = (1.0, 0.0, 0.0)
+    material: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("rope", "cloth"):
+            raise ValueError(f"object kind {self.kind!r} is not 'rope' or 'cloth'")
+        n = 1 if self.kind == "rope" else 2
+        if len(self.size) != n or len(self.count) != n:
+            raise ValueError(f"a {self.kind} needs {n} size and count values")
+        if any(c < 2 for c in self.count) or any(s <= 0 for s in self.size):
+            raise ValueError("object counts must be >= 2 and sizes positive")
+
+    @property
+    def num_points(self) -> int:
+        return int(np.prod(self.count))
+
+    @property
+    def spacing(self) -> tuple[float, ...]:
+        return tuple(s / (c - 1) for s, c in zip(self.size, self.count, strict=True))
+
+
+@dataclasses.dataclass(frozen=True)
+class GripperSpec:
+    """One gripper: its initial pose and the object vertices it holds.
+
+    ``grasped`` are flex vertex indices (``ix * ny + iy`` for the cloth, MuJoCo's grid order). They
+    are attached to the gripper with stiff equality constraints; the gripper origin starts at ``pos``.
+    """
+
+    name: str
+    pos: Vec3
+    grasped: tuple[int, ...]
+    quat: Quat = (1.0, 0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not self.grasped:
+            raise ValueError(f"gripper {self.name!r} grasps no vertex")
+
+
+@dataclasses.dataclass(frozen=True)
+class ScriptSegment:
+    """A segment of a scripted command: ``steps`` steps of the per-step action ``dq`` ((6G,))."""
+
+    steps: int
+    dq: tuple[float, ...]
+    label: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class GoalSpec:
+    """What the task asks of the object.
+
+    ``kind="cover"``: every ``target`` point should have an object point within ``cover_distance``;
+    correspondence is by field distance. ``kind="match"``: target ``k`` corresponds to object point
+    ``correspondence[k]`` (fixed). ``kind="none"``: no goal (model-accuracy tasks).
+    ``success_threshold`` is on the task error (metres, summed over uncovered targets).
+    """
+
+    kind: Literal["cover", "match", "none"]
+    targets: np.ndarray | None = None
+    correspondence: tuple[int, ...] | None = None
+    cover_distance: float = 0.025
+    success_threshold: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind != "none":
+            if self.targets is None or np.asarray(self.targets).ndim != 2:
+                raise ValueError("a cover or match goal needs (T, 3) target points")
+            object.__setattr__(self, "targets", np.asarray(self.targets, dtype=float))
+            self.targets.setflags(write=False)
+        if self.kind == "match" and (
+            self.correspondence is None or len(self.correspondence) != len(self.targets)
+        ):
+            raise ValueError("a match goal needs one object point index per target")
+
+
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """Axis-aligned box (metres) over which the desired-motion grid is laid, with its cell size."""
+
+    low: Vec3
+    high: Vec3
+    resolution: float = 0.025
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneSpec:
+    """A whole task scene.
+
+    ``gamma_s``: stretching-detection ratio; ``d_max``: per-gripper step bound (norm of the 6-vector
+    command per control step); ``script``: scripted command for the model-accuracy tasks;
+    ``table``: whether obstacles named ``table*`` also get a visual table (they are ordinary boxes).
+    """
+
+    name: str
+    object: ObjectSpec
+    grippers: tuple[GripperSpec, ...]
+    obstacles: tuple[Obstacle, ...]
+    goal: GoalSpec
+    bounds: Bounds
+    time_limit_steps: int
+    gamma_s: float
+    d_max: float = 0.01
+    control_dt: float = 0.01
+    script: tuple[ScriptSegment, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not 1 <= len(self.grippers) <= 2:
+            raise ValueError("a scene has one or two grippers")
+        n = self.object.num_points
+        for g in self.grippers:
+            bad = [i for i in g.grasped if not 0 <= i < n]
+            if bad:
+                raise ValueError(f"gripper {g.name!r} grasps vertices {bad} outside 0..{n - 1}")
+        for seg in self.script:
+            if len(seg.dq) != 6 * len(self.grippers):
+                raise ValueError(f"script segment {seg.label!r} needs {6 * len(self.grippers)} values")
+        names = [o.name for o in self.obstacles]
+        if len(set(names)) != len(names):
+            raise ValueError(f"obstacle names must be unique, got {names}")
+
+    def replace(self, **changes) -> SceneSpec:
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,314 @@
+"""The one task class of the suite: a deformable object held by grippers, in a scene from a spec.
+
+Variants (gripper mode, time limit, step bound, noise) are constructor arguments, as in
+``dm_control/suite/cartpole.py``; the scene itself is data (:class:`~dirigid_suite.spec.SceneSpec`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import mujoco
+import numpy as np
+from dm_control.suite import base
+from dm_env import specs
+
+from dirigid_suite import metrics
+from dirigid_suite.desired_motion import DesiredMotionGoal
+from dirigid_suite.grippers import FloatingGrippers
+from dirigid_suite.materials import material_for
+from dirigid_suite.mjcf_builder import OBJECT_NAME, vertex_rest_positions
+from dirigid_suite.scene import Scene
+from dirigid_suite.spec import SceneSpec
+
+GRIPPER_MODES = ("floating", "iiwa")
+_FAR = 1.0  # [m] gripper-obstacle distances are reported up to this value
+# MuJoCo resets mjData after any of these; each ends the episode as unstable.
+_DIVERGENCE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS,
+)
+
+
+def _divergence_count(data) -> int:
+    return int(sum(data.warning[w].number for w in _DIVERGENCE_WARNINGS))
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    """Options of a task (defaults of every registered task).
+
+    Attributes:
+        gripper: ``"floating"`` (mocap grippers, the paper's setting) or ``"iiwa"`` (two arms).
+        time_limit_steps: episode length in control steps; ``None`` keeps the scene's.
+        d_max: per-gripper step bound; ``None`` keeps the scene's. Actions are clipped to it.
+        terminate_on_tear: end the episode when the object tears (off: keep running past it).
+        init_noise: std of the random offset of free vertices before settling [m].
+    """
+
+    gripper: str = "floating"
+    time_limit_steps: int | None = None
+    d_max: float | None = None
+    terminate_on_tear: bool = True
+    init_noise: float = 0.001
+
+    def __post_init__(self) -> None:
+        if self.gripper not in GRIPPER_MODES:
+            raise ValueError(f"gripper must be one of {GRIPPER_MODES}, got {self.gripper!r}")
+        if self.d_max is not None and not self.d_max > 0:
+            raise ValueError(f"d_max must be positive, got {self.d_max}")
+        if self.init_noise < 0:
+            raise ValueError("init_noise must be >= 0")
+
+
+class DeformableTask(base.Task):
+    """Manipulate a rope or cloth toward a goal (or along a script) with 1-2 grippers.
+
+    Observations (all copies, float64 unless stated): ``points`` (P, 3), ``velocities`` (P, 3),
+    ``gripper_pos`` (G, 3), ``gripper_quat`` (G, 4) wxyz, ``desired_delta`` (P, 3) [m per step],
+    ``desired_weight`` (P,), ``stretch_ratio`` (), ``max_edge_strain`` (), ``torn`` () bool,
+    ``task_error`` () [m], ``max_penetration`` () [m], ``gripper_obstacle_distance`` (G,) [m],
+    ``gripper_obstacle_normal`` (G, 3) unit, from the nearest obstacle toward the gripper,
+    ``unstable`` () bool (the simulation diverged and the episode was ended).
+    Action: (6G,) ``[dx_g, dth_g]`` per gripper, world frame, each gripper's 6-vector clipped to
+    norm ``d_max``. Reward: ``-task_error`` (0 for goal-less tasks).
+    """
+
+    def __init__(self, spec: SceneSpec, config: TaskConfig = TaskConfig(), random=None):
+        super().__init__(random=random)
+        self.spec = spec
+        self.config = config
+        self.material = material_for(spec.object.kind, spec.object.material)
+        self.d_max = float(config.d_max if config.d_max is not None else spec.d_max)
+        self.time_limit_steps = int(
+            config.time_limit_steps if config.time_limit_steps is not None else spec.time_limit_steps
+        )
+        self.goal = DesiredMotionGoal(spec.goal, spec.bounds, spec.obstacles, self.material.radius)
+        self.grippers = None  # bound to the compiled model in bind()
+        self.scene: Scene | None = None
+        self.unstable = False
+        self._last: dict[str, np.ndarray] = {}
+
+    # -- set-up ---------------------------------------------------------------------------------
+
+    def bind(self, physics) -> None:
+        """Resolve names to ids and build the static :class:`Scene` (once per compiled model)."""
+        m = physics.model.ptr
+        g_count = len(self.spec.grippers)
+        if self.config.gripper != "floating":
+            raise NotImplementedError(f"gripper mode {self.config.gripper!r} is not available yet")
+        self.grippers = FloatingGrippers(m, g_count, self.spec.control_dt)
+        vert_bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{OBJECT_NAME}_{i}")
+                       for i in range(self.spec.object.num_points)]
+        self._vertex_dofs = np.concatenate(
+            [np.arange(m.body_dofadr[b], m.body_dofadr[b] + m.body_dofnum[b]) for b in vert_bodies]
+        )
+        self._vertex_qpos = np.concatenate(
+            [m.jnt_qposadr[m.body_jntadr[b]] + np.arange(3) for b in vert_bodies]
+        ).reshape(-1, 3)
+        self._vertex_offset = m.body_pos[vert_bodies].copy()
+        m.dof_damping[self._vertex_dofs] = self.material.damping
+        self._vertex_mass = m.body_mass[m.dof_bodyid[self._vertex_dofs]].copy()
+        names = [f"obstacle/{o.name}" for o in self.spec.obstacles]
+        self._obstacle_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names])
+        geom_names = []
+        self._gripper_geoms = []
+        for g in range(g_count):
+            ids = [i for i in range(m.ngeom) if m.geom_bodyid[i] == self.grippers.body_ids[g]]
+            self._gripper_geoms.append(np.array(ids, dtype=int))
+            geom_names.append(tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) for i in ids))
+        flex_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, OBJECT_NAME)
+        adr, num = m.flex_edgeadr[flex_id], m.flex_edgenum[flex_id]
+        edges = m.flex_edge[adr : adr + num].copy()
+        rest = vertex_rest_positions(self.spec.object)
+        self._edges = edges
+        self._rest_edge = np.linalg.norm(rest[edges[:, 1]] - rest[edges[:, 0]], axis=1)
+        targets = self.spec.goal.targets if self.spec.goal.targets is not None else np.zeros((0, 3))
+        self.scene = Scene(
+            spec=self.spec,
+            kind=self.spec.object.kind,
+            num_points=self.spec.object.num_points,
+            num_grippers=g_count,
+            rest_points=rest,
+            rest_geodesic=metrics.rest_geodesic(rest, self.spec.object.kind),
+            grasped=tuple(np.array(g.grasped, dtype=int) for g in self.spec.grippers),
+            edges=edges,
+            rest_edge_lengths=self._rest_edge,
+            structural_edges=metrics.grid_neighbour_edges(self.spec.object.kind, self.spec.object.count),
+            obstacles=self.spec.obstacles,
+            object_radius=self.material.radius,
+            gamma_s=self.spec.gamma_s,
+            tear_strain=self.material.tear_strain,
+            success_threshold=self.spec.goal.success_threshold,
+            d_max=self.d_max,
+            dt=self.spec.control_dt,
+            script=self.spec.script,
+            targets=np.array(targets, dtype=float),
+            gripper_mode=self.config.gripper,
+            gripper_geoms=tuple(geom_names),
+        )
+
+    @functools.cached_property
+    def _stretch(self) -> metrics.StretchRatio:
+        return metrics.StretchRatio(self.scene.rest_geodesic)
+
+    @functools.cached_property
+    def substeps(self) -> int:
+        n = self.spec.control_dt / self.material.timestep
+        if abs(n - round(n)) > 1e-9:
+            raise ValueError("the control period must be a whole number of physics steps")
+        return int(round(n))
+
+    # -- episode --------------------------------------------------------------------------------
+
+    def initialize_episode(self, physics) -> None:
+        """Reset, perturb the free vertices, and let the object settle with the grippers still."""
+        m, d = physics.model.ptr, physics.data.ptr
+        mujoco.mj_resetData(m, d)
+        self.grippers.reset()
+        self.unstable = False
+        if self.config.init_noise > 0:
+            noise = self.random.normal(0.0, self.config.init_noise, size=self._vertex_qpos.shape)
+            d.qpos[self._vertex_qpos] += noise
+        # Dynamic relaxation: whenever the kinetic energy passes a peak, stop every vertex. The
+        # object falls into its static equilibrium in a few oscillations, without the creeping
+        # that heavy damping of light vertices gives.
+        n_settle = int(round(self.material.settle_time / self.material.timestep))
+        warn0 = _divergence_count(d)
+        ke_prev = 0.0
+        for _ in range(n_settle):
+            self.grippers.hold(d)
+            mujoco.mj_step(m, d)
+            v = d.qvel[self._vertex_dofs]
+            ke = float(np.dot(self._vertex_mass * v, v))  # vertices only: the grippers stand still
+            if ke < ke_prev:
+                d.qvel[:] = 0.0
+                ke = 0.0
+            ke_prev = ke
+        if _divergence_count(d) != warn0:
+            raise RuntimeError(f"{self.spec.name}: the object did not settle (simulation diverged)")
+        d.qvel[:] = 0.0
+        self.grippers.hold(d)
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        self._last = {}
+
+    def validate_action(self, action) -> np.ndarray:
+        """The action as a clipped (6G,) float array; ``ValueError`` (state untouched) if malformed."""
+        size = self.scene.action_size
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action must be a float array of shape ({size},), got {action!r}") from exc
+        if a.shape != (size,):
+            raise ValueError(f"action must have shape ({size},) ([dx, dth] per gripper), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action of shape ({size},) must be finite, got {a}")
+        a = a.reshape(-1, 6).copy()
+        norms = np.linalg.norm(a, axis=1)
+        scale = np.where(norms > self.d_max, self.d_max / np.maximum(norms, 1e-300), 1.0)
+        return (a * scale[:, None]).ravel()
+
+    def step_physics(self, physics, action: np.ndarray) -> None:
+        """Execute one control step of the validated ``action``, detecting divergence."""
+        m, d = physics.model.ptr, physics.data.ptr
+        self.grippers.begin_step(d, action)
+        warn0 = _divergence_count(d)
+        n = self.substeps
+        for k in range(n):
+            self.grippers.substep(d, k, n)
+            mujoco.mj_step(m, d)
+            # MuJoCo resets the data on a bad acceleration: catch it, never continue silently.
+            if _divergence_count(d) != warn0 or not np.isfinite(d.qacc).all():
+                self.unstable = True
+                break
+        self.grippers.end_step(d)
+        # Not mj_forward (it costs as much as a physics step): kinematics alone brings the gripper
+        # geoms up to date for distance queries; points are read from qpos.
+        mujoco.mj_kinematics(m, d)
+        self._last = {}
+
+    # -- observation ----------------------------------------------------------------------------
+
+    def _gripper_obstacle(self, physics) -> tuple[np.ndarray, np.ndarray]:
+        m, d = physics.model.ptr, physics.data.ptr
+        g_count = self.scene.num_grippers
+        dist = np.full(g_count, _FAR)
+        normal = np.zeros((g_count, 3))
+        fromto = np.zeros(6)
+        for g in range(g_count):
+            for gg in self._gripper_geoms[g]:
+                for og in self._obstacle_geoms:
+                    dd = mujoco.mj_geomDistance(m, d, int(gg), int(og), _FAR, fromto)
+                    if dd < dist[g]:
+                        v = fromto[:3] - fromto[3:]
+                        nv = np.linalg.norm(v)
+                        dist[g] = dd
+                        normal[g] = (np.sign(dd) if dd != 0 else 1.0) * v / nv if nv > 1e-12 else 0.0
+        return dist, normal
+
+    def observation_values(self, physics) -> dict[str, np.ndarray]:
+        """All observations of the current state (cached until the state changes)."""
+        if self._last:
+            return self._last
+        d = physics.data.ptr
+        # Vertex bodies hang from the world on three world-aligned slide joints: position = body
+        # offset + joint displacement, exact and current right after mj_step.
+        points = self._vertex_offset + d.qpos[self._vertex_qpos]
+        vel = d.qvel[self._vertex_dofs].reshape(-1, 3)
+        pos, quat = self.grippers.pose(d)
+        desired = self.goal(points)
+        strain = metrics.edge_strain(points, self._edges, self._rest_edge)
+        dist, normal = self._gripper_obstacle(physics)
+        penetration = self.scene.obstacle_set.penetration(points) if self.scene.obstacles else np.zeros(1)
+        self._last = {
+            "points": points,
+            "velocities": vel,
+            "gripper_pos": pos,
+            "gripper_quat": quat,
+            "desired_delta": desired.delta,
+            "desired_weight": desired.weight,
+            "stretch_ratio": np.float64(self._stretch(points)),
+            "max_edge_strain": np.float64(strain.max()),
+            "torn": np.bool_(strain.max() > self.scene.tear_strain),
+            "task_error": np.float64(desired.task_error),
+            "max_penetration": np.float64(penetration.max()),
+            "gripper_obstacle_distance": dist,
+            "gripper_obstacle_normal": normal,
+            "unstable": np.bool_(self.unstable),
+        }
+        return self._last
+
+    def get_observation(self, physics) -> dict[str, np.ndarray]:
+        return {k: np.array(v, copy=True) for k, v in self.observation_values(physics).items()}
+
+    def observation_spec(self, physics) -> dict[str, specs.Array]:
+        p, g = self.scene.num_points, self.scene.num_grippers
+        shapes = {
+            "points": (p, 3), "velocities": (p, 3), "gripper_pos": (g, 3), "gripper_quat": (g, 4),
+            "desired_delta": (p, 3), "desired_weight": (p,), "stretch_ratio": (), "max_edge_strain": (),
+            "torn": (), "task_error": (), "max_penetration": (), "gripper_obstacle_distance": (g,),
+            "gripper_obstacle_normal": (g, 3), "unstable": (),
+        }
+        flags = ("torn", "unstable")
+        return {k: specs.Array(s, bool if k in flags else np.float64, name=k) for k, s in shapes.items()}
+
+    def action_spec(self, physics) -> specs.BoundedArray:
+        size = self.scene.action_size
+        return specs.BoundedArray((size,), np.float64, -self.d_max, self.d_max, name="gripper_delta")
+
+    def get_reward(self, physics) -> float:
+        return -float(self.observation_values(physics)["task_error"])
+
+    def get_termination(self, physics) -> float | None:
+        """0.0 (terminal, discount 0) when torn (if configured) or unstable; ``None`` otherwise."""
+        obs = self.observation_values(physics)
+        if self.unstable or (self.config.terminate_on_tear and bool(obs["torn"])):
+            return 0.0
+        return None
+
+    def success(self, physics) -> bool:
+        """Whether the task error is below the scene's success threshold (goal tasks only)."""
+        if self.spec.goal.kind == "none":
+            return False
+        return float(self.observation_values(physics)["task_error"]) <= self.scene.success_threshold

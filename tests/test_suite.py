@@ -1,0 +1,195 @@
+"""Registry-driven tests of every task (in the manner of dm_control/suite/suite_test.py)."""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+import numpy as np
+import pytest
+
+import dirigid_suite
+
+TASK_IDS = [f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS]
+
+
+@functools.cache
+def _env(domain: str, task: str, seed: int = 0):
+    return dirigid_suite.load(domain, task, task_kwargs={"random": seed})
+
+
+@pytest.fixture(params=dirigid_suite.ALL_TASKS, ids=TASK_IDS)
+def env(request):
+    return _env(*request.param)
+
+
+def _state(env) -> np.ndarray:
+    d = env.physics.data.ptr
+    return np.concatenate([d.qpos, d.qvel, d.mocap_pos.ravel(), d.mocap_quat.ravel(), [d.time]])
+
+
+def test_registry_lists_six_tasks():
+    assert len(dirigid_suite.ALL_TASKS) == 6
+    assert set(dirigid_suite.TASKS_BY_DOMAIN) == {"rope", "cloth"}
+
+
+def test_observations_match_specs_and_are_finite(env):
+    ts = env.reset()
+    spec = env.observation_spec()
+    assert set(ts.observation) == set(spec)
+    for name, array_spec in spec.items():
+        value = ts.observation[name]
+        array_spec.validate(value)
+        assert np.all(np.isfinite(value)), name
+    assert env.action_spec().shape == (6 * env.task.scene.num_grippers,)
+
+
+def test_observations_are_copies(env):
+    ts = env.reset()
+    ts.observation["points"][:] = 123.0
+    assert not np.allclose(env.task.get_observation(env.physics)["points"], 123.0)
+
+
+def test_scene_static_data(env):
+    scene = env.task.scene
+    p = scene.num_points
+    assert scene.rest_geodesic.shape == (p, p)
+    np.testing.assert_allclose(scene.rest_geodesic, scene.rest_geodesic.T)
+    assert len(scene.grasped) == scene.num_grippers
+    assert scene.edges.shape[1] == 2 and scene.tear_strain > 1 and scene.gamma_s > 1
+    assert bool(scene.script) == (scene.spec.goal.kind == "none")
+
+
+def test_reset_is_at_rest_and_unstretched(env):
+    ts = env.reset()
+    gamma = float(ts.observation["stretch_ratio"])
+    assert 1.0 <= gamma <= 1.02
+    assert float(ts.observation["max_penetration"]) < 0.005
+
+
+def test_zero_action_leaves_settled_object_still(env):
+    ts = env.reset()
+    zero = np.zeros(env.action_spec().shape)
+    prev = ts.observation["points"]
+    for _ in range(5):
+        ts = env.step(zero)
+        moved = np.linalg.norm(ts.observation["points"] - prev, axis=1).max()
+        assert moved < 1e-3, f"moved {moved * 1e3:.3f} mm in one step"
+        prev = ts.observation["points"]
+
+
+def test_grasped_points_follow_their_gripper(env):
+    ts = env.reset()
+    scene = env.task.scene
+    rng = np.random.default_rng(1)
+    direction = rng.normal(size=(scene.num_grippers, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    action = np.zeros((scene.num_grippers, 6))
+    action[:, :3] = 0.01 * direction  # 1 cm per gripper
+    before = ts.observation
+    ts = env.step(action.ravel())
+    for g, idx in enumerate(scene.grasped):
+        grip_move = ts.observation["gripper_pos"][g] - before["gripper_pos"][g]
+        np.testing.assert_allclose(grip_move, action[g, :3], atol=1e-12)
+        point_move = ts.observation["points"][idx] - before["points"][idx]
+        err = np.linalg.norm(point_move - grip_move, axis=1).max()
+        assert err < 2e-3, f"gripper {g}: grasped points lag by {err * 1e3:.2f} mm"
+
+
+def test_desired_motion_lowers_task_error(env):
+    ts = env.reset()
+    if env.task.spec.goal.kind == "none":
+        assert np.all(ts.observation["desired_delta"] == 0)
+        return
+    points, delta = ts.observation["points"], ts.observation["desired_delta"]
+    assert np.any(delta != 0)
+    before = env.task.goal(points).task_error
+    assert before == pytest.approx(float(ts.observation["task_error"]))
+    after = env.task.goal(points + 0.2 * delta).task_error
+    assert after < before
+
+
+def test_same_seed_same_rollout(env):
+    domain, task = env.task.spec.name.split(".")
+    # Fresh environments: a seed fixes the whole sequence of episodes, from the first one.
+    env = dirigid_suite.load(domain, task, task_kwargs={"random": 3})
+    other = dirigid_suite.load(domain, task, task_kwargs={"random": 3})
+    rng_a, rng_b = np.random.default_rng(7), np.random.default_rng(7)
+    ts_a = env.reset()
+    ts_b = other.reset()
+    np.testing.assert_array_equal(ts_a.observation["points"], ts_b.observation["points"])
+    size = env.action_spec().shape
+    for _ in range(5):
+        ts_a = env.step(rng_a.uniform(-0.004, 0.004, size))
+        ts_b = other.step(rng_b.uniform(-0.004, 0.004, size))
+        for key in ts_a.observation:
+            np.testing.assert_array_equal(ts_a.observation[key], ts_b.observation[key], err_msg=key)
+
+
+def test_different_seeds_differ():
+    a = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0}).reset()
+    b = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 1}).reset()
+    assert not np.array_equal(a.observation["points"], b.observation["points"])
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [np.zeros(5), np.zeros((2, 6)), [np.nan] * 12, [np.inf] * 12, "forward", None],
+    ids=["short", "2d", "nan", "inf", "string", "none"],
+)
+def test_malformed_action_raises_and_leaves_state(bad):
+    env = _env("rope", "wrapping_cylinder")
+    env.reset()
+    before = _state(env)
+    with pytest.raises(ValueError, match=r"\(12,\)"):
+        env.step(bad)
+    np.testing.assert_array_equal(_state(env), before)
+
+
+def test_action_is_clipped_to_d_max():
+    env = _env("rope", "pull_turn")
+    ts = env.reset()
+    d_max = env.task.scene.d_max
+    ts2 = env.step(np.array([1.0, 0, 0, 0, 0, 0]))
+    moved = ts2.observation["gripper_pos"][0] - ts.observation["gripper_pos"][0]
+    np.testing.assert_allclose(moved, [d_max, 0, 0], atol=1e-12)
+
+
+def test_unknown_domain_and_task_list_the_valid_ones():
+    with pytest.raises(ValueError, match="valid domains.*cloth.*rope"):
+        dirigid_suite.load("string", "wrapping_cylinder")
+    with pytest.raises(ValueError, match="valid tasks.*rope.matching_zig_path"):
+        dirigid_suite.load("rope", "wrapping_pole")
+    with pytest.raises(ValueError, match="unknown task option.*valid"):
+        dirigid_suite.load("rope", "pull_turn", task_kwargs={"grippers": "floating"})
+    with pytest.raises(ValueError, match="gripper must be one of"):
+        dirigid_suite.load("rope", "pull_turn", task_kwargs={"gripper": "ur5"})
+
+
+def test_instability_ends_episode_with_flag():
+    env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0})
+    env.reset()
+    env.physics.data.ptr.qvel[:] = np.nan  # what a blown-up simulation looks like to MuJoCo
+    ts = env.step(np.zeros(6))
+    assert ts.last() and ts.discount == 0.0
+    assert bool(ts.observation["unstable"])
+    assert env.physics.data.ptr.warning[mujoco.mjtWarning.mjWARN_BADQVEL].number > 0
+    assert env.step(np.zeros(6)).first()  # the next step starts a new episode, explicitly
+
+
+def test_tear_terminates_unless_disabled():
+    for terminate in (True, False):
+        env = dirigid_suite.load(
+            "rope", "wrapping_cylinder", task_kwargs={"random": 0, "terminate_on_tear": terminate}
+        )
+        env.reset()
+        apart = np.array([-0.01, 0, 0, 0, 0, 0, 0.01, 0, 0, 0, 0, 0])
+        torn_at = None
+        for k in range(40):
+            ts = env.step(apart)
+            if bool(ts.observation["torn"]):
+                torn_at = k
+                break
+        assert torn_at is not None, "pulling the ends 0.8 m apart must tear a 0.58 m rope"
+        assert float(ts.observation["max_edge_strain"]) > env.task.scene.tear_strain
+        assert ts.last() == terminate
