@@ -69,6 +69,7 @@ class DeformableTask(base.Task):
     ``desired_weight`` (P,), ``stretch_ratio`` (), ``max_edge_strain`` (), ``torn`` () bool,
     ``task_error`` () [m], ``max_penetration`` () [m], ``gripper_obstacle_distance`` (G,) [m],
     ``gripper_obstacle_normal`` (G, 3) unit, from the nearest obstacle toward the gripper,
+    ``gripper_obstacle_point`` (G, 3) the gripper's point nearest to that obstacle [m],
     ``unstable`` () bool (the simulation diverged and the episode was ended).
     Action: (6G,) ``[dx_g, dth_g]`` per gripper, world frame, each gripper's 6-vector clipped to
     norm ``d_max``. Reward: ``-task_error`` (0 for goal-less tasks).
@@ -230,11 +231,14 @@ class DeformableTask(base.Task):
 
     # -- observation ----------------------------------------------------------------------------
 
-    def _gripper_obstacle(self, physics) -> tuple[np.ndarray, np.ndarray]:
+    def _gripper_obstacle(self, physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per gripper: distance of its geometry to the nearest obstacle, the unit normal from that
+        obstacle toward the gripper, and the gripper's witness point (nearest to the obstacle)."""
         m, d = physics.model.ptr, physics.data.ptr
         g_count = self.scene.num_grippers
         dist = np.full(g_count, _FAR)
         normal = np.zeros((g_count, 3))
+        point = self.grippers.pose(d)[0]
         fromto = np.zeros(6)
         for g in range(g_count):
             for gg in self._gripper_geoms[g]:
@@ -245,7 +249,8 @@ class DeformableTask(base.Task):
                         nv = np.linalg.norm(v)
                         dist[g] = dd
                         normal[g] = (np.sign(dd) if dd != 0 else 1.0) * v / nv if nv > 1e-12 else 0.0
-        return dist, normal
+                        point[g] = fromto[:3]
+        return dist, normal, point
 
     def observation_values(self, physics) -> dict[str, np.ndarray]:
         """All observations of the current state (cached until the state changes)."""
@@ -259,7 +264,7 @@ class DeformableTask(base.Task):
         pos, quat = self.grippers.pose(d)
         desired = self.goal(points)
         strain = metrics.edge_strain(points, self._edges, self._rest_edge)
-        dist, normal = self._gripper_obstacle(physics)
+        dist, normal, witness = self._gripper_obstacle(physics)
         penetration = self.scene.obstacle_set.penetration(points) if self.scene.obstacles else np.zeros(1)
         self._last = {
             "points": points,
@@ -275,6 +280,7 @@ class DeformableTask(base.Task):
             "max_penetration": np.float64(penetration.max()),
             "gripper_obstacle_distance": dist,
             "gripper_obstacle_normal": normal,
+            "gripper_obstacle_point": witness,
             "unstable": np.bool_(self.unstable),
         }
         return self._last
@@ -288,7 +294,7 @@ class DeformableTask(base.Task):
             "points": (p, 3), "velocities": (p, 3), "gripper_pos": (g, 3), "gripper_quat": (g, 4),
             "desired_delta": (p, 3), "desired_weight": (p,), "stretch_ratio": (), "max_edge_strain": (),
             "torn": (), "task_error": (), "max_penetration": (), "gripper_obstacle_distance": (g,),
-            "gripper_obstacle_normal": (g, 3), "unstable": (),
+            "gripper_obstacle_normal": (g, 3), "gripper_obstacle_point": (g, 3), "unstable": (),
         }
         flags = ("torn", "unstable")
         return {k: specs.Array(s, bool if k in flags else np.float64, name=k) for k, s in shapes.items()}
