@@ -50,6 +50,22 @@ class Controller(abc.ABC):
         """Start an episode on ``scene`` (``env.task.scene``)."""
         self.scene = scene
         self.last_info = ControllerInfo()
+        self._debug = None
+
+    @property
+    def last_debug(self) -> dict:
+        """What the last call saw, for drawing: ``constraints`` (a ConstraintSet), ``predicted_delta``
+        ((P, 3) the model's prediction for the sent command), ``cones`` (origin, axis, cos_half) and
+        ``collision_normals`` (origin, normal). Computed on access, so it costs nothing unused."""
+        if getattr(self, "_debug", None) is None:
+            return {}
+        problem, cons, dq = self._debug
+        return {
+            "constraints": cons,
+            "predicted_delta": problem.state.predict(dq),
+            "cones": [(c.origin, c.axis, c.cos_half) for c in cons.cones],
+            "collision_normals": [(p, n) for p, n in zip(problem.gripper_pos, cons.collision_normal, strict=True)],
+        }
 
     @abc.abstractmethod
     def act(self, observation: dict) -> np.ndarray:

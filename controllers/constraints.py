@@ -1,0 +1,206 @@
+"""The constraints of the paper's Eq. 1 (design §5), at one state.
+
+- step bound: ``|dq_g|_2 <= D_max`` per gripper (6-vector);
+- collision (Eq. 10, linearised): ``l_g + n_g . dx_g >= l_c`` with ``l_g`` the distance of gripper
+  ``g``'s geometry to its nearest obstacle and ``n_g`` the normal from that obstacle toward it;
+- stretching cone (Eq. 12-13), when ``gamma > gamma_s``: ``u_gk . v_g >= s_s |v_g|`` for all
+  ``k != g``, where ``v_g = dx_g + dth_g x (p_Ig - x_g)`` is the motion of ``I_g``, the point held
+  by ``g`` nearest (in rest geodesic) to gripper ``k``'s grasp, and ``u_gk`` the unit tangent at
+  ``p_Ig`` of the rest geodesic from ``I_g`` toward ``I_k``.
+
+Everything is linear in ``dq`` except the ball and the cone; :meth:`ConstraintSet.violation` checks
+the exact set, :meth:`ConstraintSet.polyhedral` gives an inner approximation (cone -> inscribed
+pyramid) for QP-based projections.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+from scipy.sparse import csgraph, csr_matrix
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """(3,) -> (3, 3) with ``skew(a) @ b = a x b``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def point_motion_map(lever: np.ndarray) -> np.ndarray:
+    """(3, 6) map from a gripper command ``[dx, dth]`` to the motion ``dx + dth x lever`` of a point."""
+    return np.hstack([np.eye(3), -skew(lever)])
+
+
+@dataclasses.dataclass(frozen=True)
+class Cone:
+    """One stretching cone on gripper ``g``: ``axis . (A dq_g) >= cos_half |A dq_g|``.
+
+    ``origin`` is ``p_Ig`` (world, for drawing), ``motion_map`` ``A`` (3, 6) maps gripper ``g``'s
+    command to ``v_g``.
+    """
+
+    gripper: int
+    other: int
+    point: int
+    origin: np.ndarray
+    axis: np.ndarray
+    motion_map: np.ndarray
+    cos_half: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ConstraintSet:
+    """The exact feasible set at one state.
+
+    Attributes:
+        num_grippers: G.
+        d_max: step bound per gripper.
+        collision_normal: (G, 3) unit normals ``n_g``; collision_rhs: (G,) ``b_g`` in ``n_g . dx_g >= b_g``.
+        cones: the active stretching cones (empty when ``gamma <= gamma_s``).
+        stretching_active: whether ``gamma > gamma_s``.
+    """
+
+    num_grippers: int
+    d_max: float
+    collision_normal: np.ndarray
+    collision_rhs: np.ndarray
+    cones: tuple[Cone, ...]
+    stretching_active: bool
+
+    def violation(self, dq: np.ndarray) -> np.ndarray:
+        """(G*(2) + cones,) non-negative violations of every exact constraint (0 = satisfied)."""
+        c = np.asarray(dq, float).reshape(self.num_grippers, 6)
+        step = np.maximum(np.linalg.norm(c, axis=1) - self.d_max, 0.0)
+        coll = np.maximum(self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3]), 0.0)
+        cone = []
+        for k in self.cones:
+            v = k.motion_map @ c[k.gripper]
+            cone.append(max(k.cos_half * np.linalg.norm(v) - k.axis @ v, 0.0))
+        return np.concatenate([step, coll, np.asarray(cone, float)])
+
+    def feasible(self, dq: np.ndarray, tol: float = 1e-9) -> bool:
+        return bool(np.all(self.violation(dq) <= tol))
+
+    def active(self, dq: np.ndarray, tol: float = 1e-7) -> tuple[str, ...]:
+        """Names of the constraints active (tight within ``tol``) at ``dq``."""
+        c = np.asarray(dq, float).reshape(self.num_grippers, 6)
+        names = [f"step{g}" for g in range(self.num_grippers) if np.linalg.norm(c[g]) >= self.d_max - tol]
+        slack = np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs
+        names += [f"collision{g}" for g in range(self.num_grippers) if slack[g] <= tol]
+        for k in self.cones:
+            v = k.motion_map @ c[k.gripper]
+            if k.axis @ v - k.cos_half * np.linalg.norm(v) <= tol:
+                names.append(f"cone{k.gripper}{k.other}")
+        return tuple(names)
+
+    def without_cones(self) -> ConstraintSet:
+        """The same set with the stretching cones dropped (step bound and collision only)."""
+        return dataclasses.replace(self, cones=())
+
+    def polyhedral(self, sides: int = 8, inner: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Polyhedral approximation of the linear and conic rows: ``A dq >= b``.
+
+        The collision rows are exact; each cone becomes the pyramid with ``sides`` faces inscribed
+        in it (``inner``: every dq it admits satisfies the exact cone) or circumscribed about it
+        (it admits every dq the cone admits). The step bound is not included.
+        """
+        rows, rhs = [], []
+        for g in range(self.num_grippers):
+            row = np.zeros(6 * self.num_grippers)
+            row[6 * g : 6 * g + 3] = self.collision_normal[g]
+            rows.append(row)
+            rhs.append(self.collision_rhs[g])
+        for k in self.cones:
+            faces = inscribed_pyramid(k.axis, k.cos_half, sides) if inner else \
+                circumscribed_pyramid(k.axis, k.cos_half, sides)
+            for face in faces:
+                row = np.zeros(6 * self.num_grippers)
+                row[6 * k.gripper : 6 * k.gripper + 6] = face @ k.motion_map
+                rows.append(row)
+                rhs.append(0.0)
+        return np.array(rows), np.array(rhs)
+
+
+def inscribed_pyramid(axis: np.ndarray, cos_half: float, sides: int) -> np.ndarray:
+    """(sides, 3) inward face normals ``f`` of the pyramid inscribed in the cone ``{v: axis.v >=
+    cos_half |v|}``: ``f . v >= 0`` for all faces implies ``v`` is in the cone."""
+    u = axis / np.linalg.norm(axis)
+    a = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(u, a)
+    sin_half = np.sqrt(max(1.0 - cos_half**2, 0.0))
+    ang = 2 * np.pi * np.arange(sides) / sides
+    edges = cos_half * u + sin_half * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
+    faces = np.cross(edges, np.roll(edges, -1, axis=0))  # edge j x edge j+1 points inward
+    return faces / np.linalg.norm(faces, axis=1, keepdims=True)
+
+
+def circumscribed_pyramid(axis: np.ndarray, cos_half: float, sides: int) -> np.ndarray:
+    """(sides, 3) inward normals of the pyramid circumscribed about the cone: its faces are the
+    cone's tangent planes along ``sides`` generators, so every ``v`` of the cone has ``f . v >= 0``."""
+    u = axis / np.linalg.norm(axis)
+    a = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(u, a)
+    sin_half = np.sqrt(max(1.0 - cos_half**2, 0.0))
+    ang = 2 * np.pi * np.arange(sides) / sides
+    w = np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b
+    return sin_half * u - cos_half * w
+
+
+@functools.lru_cache(maxsize=32)
+def _stretch_anchors(scene) -> tuple[tuple[int, int, int, int], ...]:
+    """Per ordered gripper pair (g, k): (g, k, I_g, next vertex from I_g toward I_k). Static per scene."""
+    rho = scene.rest_geodesic
+    out = []
+    graph = csr_matrix(
+        (scene.rest_edge_lengths, (scene.edges[:, 0], scene.edges[:, 1])),
+        shape=(scene.num_points, scene.num_points),
+    )
+    for g, held_g in enumerate(scene.grasped):
+        for k, held_k in enumerate(scene.grasped):
+            if k == g:
+                continue
+            sub = rho[np.ix_(held_g, held_k)]
+            a, b = np.unravel_index(np.argmin(sub), sub.shape)
+            i_g, i_k = int(held_g[a]), int(held_k[b])
+            # Shortest rest path through the mesh from I_k; its predecessor of I_g is the next
+            # vertex from I_g toward I_k (rope: the neighbour; cloth: along the mesh geodesic).
+            _, pred = csgraph.dijkstra(graph, directed=False, indices=i_k, return_predecessors=True)
+            nxt = int(pred[i_g]) if pred[i_g] >= 0 else i_k
+            out.append((g, k, i_g, nxt))
+    return tuple(out)
+
+
+def build_constraints(scene, observation: dict, l_c: float, s_s: float,
+                      d_max: float | None = None) -> ConstraintSet:
+    """The constraints of §5 at ``observation``.
+
+    Args:
+        scene: ``env.task.scene``.
+        observation: the task observation (points, gripper_pos, gripper_obstacle_distance/normal,
+            stretch_ratio).
+        l_c: safe gripper-obstacle distance [m]; s_s: cosine of the cone half-angle.
+        d_max: step bound (default ``scene.d_max``).
+
+    When a gripper is already closer than ``l_c``, the collision row asks it to back off by at most
+    half a step bound, so that the set is never empty.
+    """
+    d_max = scene.d_max if d_max is None else d_max
+    points = observation["points"]
+    dist = np.asarray(observation["gripper_obstacle_distance"], float)
+    normal = np.asarray(observation["gripper_obstacle_normal"], float)
+    rhs = np.minimum(l_c - dist, 0.5 * d_max)
+    active = float(observation["stretch_ratio"]) > scene.gamma_s
+    cones = []
+    if active:
+        pos = observation["gripper_pos"]
+        for g, k, i_g, nxt in _stretch_anchors(scene):
+            t = points[nxt] - points[i_g]
+            norm = np.linalg.norm(t)
+            if norm < 1e-12:
+                continue
+            motion = point_motion_map(points[i_g] - pos[g])
+            cones.append(Cone(g, k, i_g, points[i_g].copy(), t / norm, motion, s_s))
+    return ConstraintSet(scene.num_grippers, d_max, normal, rhs, tuple(cones), active)

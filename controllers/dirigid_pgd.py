@@ -1,0 +1,126 @@
+"""``dirigid_pgd``: the paper's own optimiser (§IV-C) for its problem (Eq. 1).
+
+Numerical gradient of the objective (forward differences, one batched model evaluation), a
+backtracking line search along it, and projection of each trial step back onto the feasible set,
+solved with OSQP (:mod:`controllers.projection`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from controllers.base import Controller, ControllerInfo
+from controllers.constraints import build_constraints
+from controllers.models import DirectionalRigidity
+from controllers.problem import Problem
+from controllers.projection import feasible_set, project
+from controllers.registry import register
+
+
+@dataclasses.dataclass(frozen=True)
+class DirigidParams:
+    """Model and constraint parameters shared by the paper's controllers (paper §V defaults).
+
+    Attributes:
+        k_g, k_D, k_r: directional-rigidity gains.
+        s_s: cosine of the stretching cone's half-angle.
+        l_c: safe gripper-obstacle distance [m].
+    """
+
+    k_g: float = 4.0
+    k_D: float = 10.0
+    k_r: float = 20.0
+    s_s: float = 0.4
+    l_c: float = 0.023
+
+
+def gradient_descent(problem: Problem, constraints, start: np.ndarray, iterations: int, fd_step: float,
+                     shrink: float, armijo: float, max_backtracks: int, tol: float):
+    """Projected gradient descent from the feasible ``start``; returns (dq, objective, iterations)."""
+    x = start
+    fx = problem.objective(x)
+    scale = constraints.d_max
+    it = 0
+    while it < iterations:
+        it += 1
+        h = fd_step * scale
+        probes = x[None] + h * np.eye(len(x))
+        grad = (problem.objective_batch(probes) - fx) / h
+        gnorm = np.linalg.norm(grad)
+        if gnorm < 1e-15:
+            break
+        t = scale / gnorm  # first trial: a whole step bound along the gradient
+        improved = False
+        for _ in range(max_backtracks):
+            trial, ok = project(x - t * grad, constraints)
+            if ok:
+                ft = problem.objective(trial)
+                if ft <= fx - armijo * grad @ (x - trial):
+                    improved = True
+                    break
+            t *= shrink
+        if not improved:
+            break
+        gain = fx - ft
+        x, fx = trial, ft
+        if gain <= tol * max(fx, 1e-30):
+            break
+    return x, fx, it
+
+
+@register("dirigid_pgd")
+class DirigidPGDController(Controller):
+    """Projected numerical-gradient descent on the directional-rigidity objective."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Config(DirigidParams):
+        """Attributes (beyond :class:`DirigidParams`):
+            iterations: outer iterations (one gradient each).
+            fd_step: forward-difference step, as a fraction of the step bound.
+            shrink, armijo, max_backtracks: backtracking line search.
+            tol: stop when an iteration lowers the objective by less than this fraction.
+        """
+
+        iterations: int = 20
+        fd_step: float = 1e-4
+        shrink: float = 0.5
+        armijo: float = 1e-4
+        max_backtracks: int = 12
+        tol: float = 1e-6
+
+    def reset(self, scene) -> None:
+        super().reset(scene)
+        cfg = self.config
+        self.model = DirectionalRigidity(k_g=cfg.k_g, k_D=cfg.k_D, k_r=cfg.k_r)
+        self._previous = np.zeros(scene.action_size)
+        self._failures = 0
+
+    def act(self, observation: dict) -> np.ndarray:
+        t0 = time.perf_counter()
+        cfg = self.config
+        problem = Problem(self.scene, observation, self.model)
+        cons, warm, status = feasible_set(self._previous, build_constraints(self.scene, observation, cfg.l_c,
+                                                                           cfg.s_s))
+        # Start from the better of the previous command (warm start) and no motion, made feasible.
+        starts = [warm]
+        zero, ok = project(np.zeros_like(warm), cons)
+        if ok:
+            starts.append(zero)
+        values = problem.objective_batch(np.array(starts))
+        start = starts[int(np.argmin(values))]
+        dq, fx, iters = gradient_descent(problem, cons, start, cfg.iterations, cfg.fd_step, cfg.shrink,
+                                         cfg.armijo, cfg.max_backtracks, cfg.tol)
+        if not cons.feasible(dq):  # cannot happen unless the projection failed: never send it
+            self._failures += 1
+            status = "no feasible command found; sent no motion"
+            dq = np.zeros_like(dq)
+        self._previous = dq
+        self.last_info = ControllerInfo(
+            solve_time_s=time.perf_counter() - t0, objective=fx, model_evals=problem.evals, iterations=iters,
+            status=status, active_constraints=cons.active(dq), failures=self._failures,
+        )
+        self._debug = (problem, cons, dq)
+        return dq

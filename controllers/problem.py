@@ -1,0 +1,49 @@
+"""The paper's Eq. 1 at one state, evaluated with the NumPy directional-rigidity model.
+
+``objective(dq) = sum_i w_i |delta_i - model(dq)_i|^2`` with the task's desired motion ``delta``
+(observation ``desired_delta``) and weights ``w`` (``desired_weight``). Shared by every controller
+that optimises it, so that their objectives are the same number.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.models import DirectionalRigidity
+from dirigid_suite.grippers import quat_to_rot
+
+
+def gripper_rotations(observation: dict) -> np.ndarray:
+    """(G, 3, 3) gripper rotation matrices from the observation's wxyz quaternions."""
+    return quat_to_rot(observation["gripper_quat"])
+
+
+class Problem:
+    """Objective of Eq. 1 at one observation.
+
+    Attributes:
+        state: the prepared :class:`~controllers.models.DirectionalRigidityState` (obstacle
+            projection on, with the scene's obstacles inflated by the object radius).
+        delta: (P, 3) desired displacement [m]; weight: (P,) its weights.
+    """
+
+    def __init__(self, scene, observation: dict, model: DirectionalRigidity, project: bool = True):
+        self.scene = scene
+        self.state = model.prepare(
+            observation["points"], scene.rest_geodesic, scene.grasped, observation["gripper_pos"],
+            gripper_rotations(observation), obstacles=scene.obstacle_set if project and scene.obstacles else None,
+        )
+        self.gripper_pos = np.asarray(observation["gripper_pos"], float)
+        self.delta = np.asarray(observation["desired_delta"], float)
+        self.weight = np.asarray(observation["desired_weight"], float)
+        self.evals = 0
+
+    def objective_batch(self, dqs: np.ndarray) -> np.ndarray:
+        """(N,) objective of the (N, 6G) commands."""
+        dqs = np.atleast_2d(dqs)
+        self.evals += len(dqs)
+        err = self.delta[None] - self.state.predict_batch(dqs)
+        return np.einsum("p,npk,npk->n", self.weight, err, err)
+
+    def objective(self, dq: np.ndarray) -> float:
+        return float(self.objective_batch(np.asarray(dq, float)[None])[0])

@@ -1,0 +1,165 @@
+"""Controllers: exact constraints on many states, objective quality, cone switching, episodes."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+import controllers
+import dirigid_suite
+from controllers.constraints import build_constraints, inscribed_pyramid
+from controllers.models import DirectionalRigidity
+from controllers.problem import Problem
+from controllers.projection import outer_infeasible
+
+L_C, S_S = 0.023, 0.4
+OPTIMISERS = ("benchmark", "dirigid", "dirigid_pgd")
+
+
+@functools.cache
+def _states(domain: str, task: str, count: int = 6, seed: int = 0):
+    """Observations along a short random rollout (object moved, stretched a little)."""
+    env = dirigid_suite.load(domain, task, task_kwargs={"random": seed})
+    rng = np.random.default_rng(seed)
+    ts = env.reset()
+    out = [ts.observation]
+    size = env.action_spec().shape
+    for _ in range(count - 1):
+        for _ in range(4):
+            ts = env.step(rng.uniform(-0.005, 0.005, size))
+        out.append(ts.observation)
+    return env.task.scene, tuple(out)
+
+
+def _variants(scene, obs: dict, rng: np.random.Generator):
+    """The same state with the stretching cone on and off, obstacles near and far."""
+    for cone_on in (False, True):
+        for near in (False, True):
+            o = dict(obs)
+            o["stretch_ratio"] = np.float64(scene.gamma_s + (0.03 if cone_on else -0.05))
+            if near:
+                n = rng.normal(size=(scene.num_grippers, 3))
+                o["gripper_obstacle_normal"] = n / np.linalg.norm(n, axis=1, keepdims=True)
+                o["gripper_obstacle_distance"] = L_C + rng.uniform(-0.004, 0.004, scene.num_grippers)
+            yield cone_on, near, o
+
+
+CASES = [("rope", "wrapping_cylinder"), ("rope", "matching_zig_path"), ("cloth", "passing_single_pole")]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"{d}.{t}" for d, t in CASES])
+def test_every_command_satisfies_the_exact_constraints(case):
+    scene, states = _states(*case)
+    rng = np.random.default_rng(4)
+    for name in ("dirigid", "dirigid_pgd"):
+        for obs in states:
+            for cone_on, near, o in _variants(scene, obs, rng):
+                ctrl = controllers.make(name)
+                ctrl.reset(scene)
+                dq = ctrl(o)
+                cons = build_constraints(scene, o, L_C, S_S)
+                assert np.all(np.isfinite(dq))
+                assert len(cons.cones) == (2 * cone_on if scene.num_grippers == 2 else 0)
+                if "cones relaxed" in ctrl.last_info.status:
+                    # Only when no command satisfies everything: the safety rows must still hold.
+                    assert outer_infeasible(cons)
+                    cons = cons.without_cones()
+                viol = cons.violation(dq)
+                assert viol.max() <= 1e-6, f"{name} cone={cone_on} near={near}: violation {viol}"
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"{d}.{t}" for d, t in CASES])
+def test_benchmark_respects_the_step_bound(case):
+    scene, states = _states(*case)
+    ctrl = controllers.make("benchmark")
+    ctrl.reset(scene)
+    for obs in states:
+        dq = ctrl(obs).reshape(-1, 6)
+        assert np.all(np.linalg.norm(dq, axis=1) <= scene.d_max + 1e-12)
+
+
+def test_dirigid_objective_is_no_worse_than_pgd():
+    rng = np.random.default_rng(9)
+    ratios = []
+    model = DirectionalRigidity()
+    for case in CASES:
+        scene, states = _states(*case)
+        for obs in states:
+            for _, _, o in _variants(scene, obs, rng):
+                values = {}
+                for name in ("dirigid", "dirigid_pgd"):
+                    ctrl = controllers.make(name)
+                    ctrl.reset(scene)
+                    values[name] = Problem(scene, o, model).objective(ctrl(o))
+                ratios.append((values["dirigid"] + 1e-12) / (values["dirigid_pgd"] + 1e-12))
+    ratios = np.array(ratios)
+    # "No worse" up to the solvers' own tolerance (relative 1e-4 of the objective).
+    worse = ratios > 1.0 + 1e-4
+    assert np.mean(~worse) >= 0.95, f"dirigid worse on {np.mean(worse):.0%}: {np.sort(ratios)[-5:]}"
+    assert ratios.max() <= 1.05, f"worst ratio {ratios.max():.3f}"
+
+
+def test_cone_is_on_exactly_above_gamma_s():
+    scene, states = _states("rope", "wrapping_cylinder")
+    obs = dict(states[-1])
+    for gamma, expected in ((scene.gamma_s - 1e-9, 0), (scene.gamma_s, 0), (scene.gamma_s + 1e-9, 2)):
+        obs["stretch_ratio"] = np.float64(gamma)
+        cons = build_constraints(scene, obs, L_C, S_S)
+        assert len(cons.cones) == expected and cons.stretching_active == bool(expected)
+
+
+def test_cone_axis_points_from_the_grasp_toward_the_other_gripper():
+    scene, states = _states("rope", "wrapping_cylinder")
+    obs = dict(states[0])
+    obs["stretch_ratio"] = np.float64(scene.gamma_s + 0.1)
+    cons = build_constraints(scene, obs, L_C, S_S)
+    p = obs["points"]
+    left, right = cons.cones
+    # Rope along +x: gripper 0 holds the -x end, so its cone opens toward +x along the rope.
+    np.testing.assert_allclose(left.axis, (p[2] - p[1]) / np.linalg.norm(p[2] - p[1]))
+    np.testing.assert_allclose(right.axis, (p[-3] - p[-2]) / np.linalg.norm(p[-3] - p[-2]))
+    assert left.axis[0] > 0.9 and right.axis[0] < -0.9
+
+
+def test_inscribed_pyramid_lies_inside_the_cone():
+    rng = np.random.default_rng(0)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    faces = inscribed_pyramid(axis, S_S, 8)
+    v = rng.normal(size=(20000, 3))
+    inside = np.all(v @ faces.T >= 0, axis=1)
+    assert inside.sum() > 100
+    vin = v[inside]
+    assert np.all(vin @ axis >= S_S * np.linalg.norm(vin, axis=1) - 1e-12)
+
+
+@pytest.mark.parametrize("task", dirigid_suite.ALL_TASKS, ids=[f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS])
+def test_short_episode_of_every_controller(task):
+    env = dirigid_suite.load(*task, task_kwargs={"random": 0})
+    for name in controllers.available():
+        ctrl = controllers.make(name)
+        ts = env.reset()
+        if name == "scripted" and not env.task.scene.script:
+            with pytest.raises(ValueError, match="no script"):
+                ctrl.reset(env.task.scene)
+            continue
+        ctrl.reset(env.task.scene)
+        for _ in range(3):
+            action = ctrl(ts.observation)
+            assert action.shape == env.action_spec().shape and np.all(np.isfinite(action))
+            ts = env.step(action)
+        info = ctrl.last_info
+        assert info.solve_time_s >= 0 and isinstance(info.status, str)
+
+
+def test_scripted_replays_the_script():
+    env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0})
+    ctrl = controllers.make("scripted")
+    ts = env.reset()
+    ctrl.reset(env.task.scene)
+    first = env.task.scene.script[0]
+    for _ in range(3):
+        assert ctrl.phase == first.label
+        np.testing.assert_array_equal(ctrl(ts.observation), first.dq)
