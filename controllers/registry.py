@@ -55,15 +55,27 @@ def _load() -> None:
         return
     _loaded = True
     for module in _BUILTIN_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:  # a missing dependency inside a built-in is a real error
-                raise
+        importlib.import_module(module)
+    load_plugins()
+
+
+def load_plugins() -> tuple[str, ...]:
+    """Import the controllers that installed packages declare in the ``dirigid.controllers``
+    entry-point group; returns their names. Called on first use; call again after installing one.
+
+    An entry point may name a module (its ``@register`` decorators run on import) or a class
+    (registered under the entry point's name).
+    """
+    names = []
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        obj = ep.load()
+        try:
+            obj = ep.load()
+        except Exception as exc:  # a broken plugin must not hide the built-in controllers
+            raise ImportError(f"controller plugin {ep.name!r} ({ep.value}) failed to load: {exc}") from exc
         if isinstance(obj, type) and ep.name not in _REGISTRY:
             register(ep.name)(obj)
+        names.append(ep.name)
+    return tuple(names)
 
 
 def available() -> tuple[str, ...]:
