@@ -1,4 +1,8 @@
-"""The ``dirigid`` command line: list tasks and controllers, run an episode."""
+"""The ``dirigid`` command line: list, run, compare, bench, reproduce (design §10).
+
+The work is done in :mod:`dirigid_suite.rollout` and :mod:`dirigid_suite.experiments`; this module
+only parses arguments and reports bad ones as usage errors naming what is valid.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ import time
 
 import numpy as np
 
+from dirigid_suite import experiments
 from dirigid_suite.rollout import run_episode
 
 
@@ -26,7 +31,18 @@ def _parse_set(items: list[str]) -> dict:
     return out
 
 
-def _cmd_list(args) -> int:
+def _csv(text: str) -> list[str]:
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        return [int(x) for x in _csv(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seeds expects integers separated by commas, got {text!r}") from None
+
+
+def _cmd_list(args, parser) -> int:
     import controllers
     import dirigid_suite
 
@@ -80,20 +96,97 @@ def _cmd_run(args, parser) -> int:
     return 0
 
 
+def _check_names(parser, tasks=(), ctrls=()) -> None:
+    try:
+        for t in tasks:
+            experiments.split_task(t)
+        experiments.check_controllers(ctrls)
+    except ValueError as exc:
+        parser.error(str(exc))
+
+
+def _cmd_compare(args, parser) -> int:
+    ctrls = _csv(args.controllers)
+    tasks = _csv(args.tasks) if args.tasks else list(experiments.task_ids("control"))
+    if not ctrls:
+        parser.error("--controllers needs at least one name")
+    _check_names(parser, tasks, ctrls)
+    rows = experiments.compare(ctrls, tasks, args.seeds, steps=args.steps, workers=args.workers, out=args.out,
+                               record=args.record, resume=args.resume, gripper=args.gripper)
+    metrics = ("steps", "final_task_error", "max_stretch_ratio", "max_penetration", "mean_solve_time_ms")
+    print(experiments.markdown_table(experiments.summarise(rows, metrics), ("task", "controller", "episodes",
+                                                                            *metrics)))
+    print(f"results: {args.out}/results.csv; plots: {args.out}/final_task_error.png, "
+          f"{args.out}/max_stretch_ratio.png")
+    return 1 if any(r.get("error") for r in rows) else 0
+
+
+def _cmd_bench(args, parser) -> int:
+    tasks = _csv(args.tasks) if args.tasks else list(experiments.task_ids())
+    _check_names(parser, tasks)
+    rows = experiments.bench(tasks, steps=args.steps, seed=args.seed)
+    print(experiments.markdown_table(rows, ("task", "points", "steps", "reset_s", "step_ms", "steps_per_s",
+                                            "realtime_factor"), fmt=".3g"))
+    print("(zero controller; step = controller + simulation + observations; real-time factor = dt / step)")
+    return 0
+
+
+def _cmd_reproduce(args, parser) -> int:
+    tasks = _csv(args.tasks) if args.tasks else None
+    _check_names(parser, tasks or ())
+    report, failed = experiments.reproduce(args.out, quick=args.quick, steps=args.steps, workers=args.workers,
+                                           seed=args.seed, tasks=tasks)
+    print(f"report: {report}")
+    for f in failed:
+        print(f"failed: {f}", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dirigid", description=__doc__)
+    parser = argparse.ArgumentParser(prog="dirigid", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="list tasks and controllers")
-    run = sub.add_parser("run", help="run one episode and print its metrics")
-    run.add_argument("domain")
-    run.add_argument("task")
-    run.add_argument("--controller", default="zero")
-    run.add_argument("--set", action="append", metavar="KEY=VALUE", help="controller option (repeatable)")
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--steps", type=int, default=None, help="control steps (default: the task's limit)")
-    run.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
-    run.add_argument("--rrd", default=None, help="write a Rerun recording to this path")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    p = sub.add_parser("list", help="list tasks and controllers")
+    p.set_defaults(handler=_cmd_list, parser=p)
+
+    p = sub.add_parser("run", help="run one episode and print its metrics")
+    p.add_argument("domain")
+    p.add_argument("task")
+    p.add_argument("--controller", default="zero")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="controller option (repeatable)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=None, help="control steps (default: the task's limit)")
+    p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
+    p.add_argument("--rrd", default=None, help="write a Rerun recording to this path")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_cmd_run, parser=p)
+
+    p = sub.add_parser("compare", help="controllers x tasks x seeds episodes: a CSV, a table and plots")
+    p.add_argument("--controllers", required=True, help="comma-separated controller names")
+    p.add_argument("--tasks", default=None, help="comma-separated domain.task ids (default: the control tasks)")
+    p.add_argument("--seeds", type=_seeds, default=[0], help="comma-separated seeds (default: 0)")
+    p.add_argument("--steps", type=int, default=None, help="at most this many steps per episode")
+    p.add_argument("--workers", type=int, default=1, help="worker processes")
+    p.add_argument("--out", default="compare", help="output folder (results.csv, plots)")
+    p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
+    p.add_argument("--record", action="store_true", help="also write a Rerun recording per episode")
+    p.add_argument("--resume", action="store_true", help="keep OUT/results.csv and skip the episodes in it")
+    p.set_defaults(handler=_cmd_compare, parser=p)
+
+    p = sub.add_parser("bench", help="simulation speed of each task (zero controller)")
+    p.add_argument("--tasks", default=None, help="comma-separated domain.task ids (default: all)")
+    p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(handler=_cmd_bench, parser=p)
+
+    p = sub.add_parser("reproduce", help="the paper's experiments into OUT/REPORT.md")
+    p.add_argument("--out", default="reproduce")
+    p.add_argument("--quick", action="store_true", help=f"controller episodes of at most "
+                   f"{experiments.QUICK_STEPS} steps (minutes instead of the full run)")
+    p.add_argument("--steps", type=int, default=None, help="at most this many steps in every episode")
+    p.add_argument("--workers", type=int, default=1, help="worker processes for the controller episodes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tasks", default=None, help="comma-separated domain.task ids to restrict the run to")
+    p.set_defaults(handler=_cmd_reproduce, parser=p)
     return parser
 
 
@@ -101,12 +194,11 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     np.set_printoptions(precision=4, suppress=True)
-    if args.command == "list":
-        return _cmd_list(args)
-    if args.command == "run":
-        return _cmd_run(args, parser)
-    parser.error(f"unknown command {args.command!r}")
-    return 2
+    if getattr(args, "steps", None) is not None and args.steps < 1:
+        args.parser.error("--steps must be at least 1")
+    if getattr(args, "workers", 1) < 1:
+        args.parser.error("--workers must be at least 1")
+    return args.handler(args, args.parser)
 
 
 if __name__ == "__main__":
