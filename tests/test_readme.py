@@ -1,0 +1,75 @@
+"""The README's tables are generated from the registries, and its example controller works."""
+
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+import controllers
+import dirigid_suite
+from controllers import registry
+from dirigid_suite import docs
+from dirigid_suite.rollout import run_episode
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+
+
+@pytest.mark.parametrize("key", ["tasks", "controllers"])
+def test_readme_holds_exactly_the_generated_table(key):
+    text = README.read_text()
+    assert docs.section(text, key) == docs.tables()[key], (
+        f"the README's {key} table is out of date: run `python -m dirigid_suite.docs README.md`"
+    )
+
+
+def test_generated_tables_list_every_registered_name():
+    tasks, ctrls = docs.tasks_table(), docs.controllers_table()
+    for domain, task in dirigid_suite.ALL_TASKS:
+        assert f"`{domain}.{task}`" in tasks
+    for name in ("benchmark", "dirigid", "dirigid_pgd", "scripted", "zero"):
+        assert f"| `{name}` |" in ctrls
+
+
+def test_update_rewrites_only_between_the_markers():
+    begin, end = docs.MARKERS["tasks"]
+    cbegin, cend = docs.MARKERS["controllers"]
+    stale = f"intro\n{begin}\nold\n{end}\nmiddle\n{cbegin}\nold\n{cend}\noutro\n"
+    new = docs.update(stale)
+    assert new.startswith("intro\n") and "\nmiddle\n" in new and new.endswith("\noutro\n")
+    assert docs.section(new, "tasks") == docs.tasks_table()
+    assert docs.update(new) == new
+
+
+@pytest.fixture
+def example_module():
+    """examples/my_controller.py, imported from its file; unregistered afterwards."""
+    spec = importlib.util.spec_from_file_location("my_controller", ROOT / "examples" / "my_controller.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["my_controller"] = module  # dataclasses resolve annotations through sys.modules
+    try:
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        registry._REGISTRY.pop("my_controller", None)
+        sys.modules.pop("my_controller", None)
+
+
+def test_example_controller_registers_and_runs(example_module):
+    assert "my_controller" in controllers.available()
+    ctrl = controllers.make("my_controller", gain=0.5)
+    assert ctrl.config.gain == 0.5 and isinstance(ctrl, example_module.FollowGrasped)
+    with pytest.raises(ValueError, match="max_step"):
+        controllers.make("my_controller", gian=0.5)
+    env = dirigid_suite.load("rope", "matching_zig_path", task_kwargs={"random": 0})
+    start = env.reset().observation["gripper_pos"].copy()
+    result = run_episode(env, controllers.make("my_controller", max_step=0.004), steps=5)
+    assert result.steps == 5
+    moved = np.linalg.norm(env.task.get_observation(env.physics)["gripper_pos"] - start, axis=1)
+    assert np.all(moved > 1e-3) and np.all(moved <= 5 * 0.004 + 1e-6)
+    assert result.metrics["task_error"][-1] < result.metrics["task_error"][0]
+    assert "my_controller" not in docs.controllers_table()  # only the package's own are documented
