@@ -97,6 +97,8 @@ def pull_turn_scene() -> SceneSpec:
         ),
         obstacles=(parts.table(0.7, (0.4, 0.0), (1.0, 0.5)),),
         goal=GoalSpec("none"),
+        # The turn commands 0.05 rad per step: the step bound must admit the script as written.
+        d_max=0.06,
         bounds=Bounds((-0.6, -0.5, 0.7), (1.4, 0.5, 1.0), 0.05),
         time_limit_steps=550,
         gamma_s=GAMMA_S,

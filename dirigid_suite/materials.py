@@ -24,7 +24,9 @@ class Material:
         thickness: elastic thickness [m] (cloth shell; rope cross-section scale).
         edge_solref: ``solref`` of the edge-length equality constraints (rope only): stiff, so that
             gravity alone does not stretch the rope; stretch comes from the grippers.
-        damping: joint damping of every vertex degree of freedom [N s/m].
+        damping: joint damping of every vertex degree of freedom [N s/m] (drag on absolute motion).
+        elastic_damping: damping of the flex elasticity [s] (stiffness-proportional: internal, it
+            does not resist rigid motion).
         friction: sliding friction against obstacles.
         selfcollide: MuJoCo flex self-collision mode ("none" or "auto").
         timestep: physics time step [s]; a control step of 0.01 s is split into substeps of this.
@@ -42,6 +44,7 @@ class Material:
     thickness: float
     edge_solref: tuple[float, float] | None
     damping: float
+    elastic_damping: float
     friction: float
     selfcollide: str
     timestep: float
@@ -63,6 +66,7 @@ MATERIALS: dict[str, Material] = {
         thickness=0.01,
         edge_solref=(0.002, 1.0),
         damping=0.002,
+        elastic_damping=0.0,
         friction=0.5,
         selfcollide="none",
         timestep=0.002,
@@ -82,6 +86,7 @@ MATERIALS: dict[str, Material] = {
         thickness=0.001,
         edge_solref=None,
         damping=0.001,
+        elastic_damping=0.0,
         friction=0.5,
         selfcollide="auto",
         timestep=0.005,

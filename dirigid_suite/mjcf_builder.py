@@ -85,13 +85,13 @@ def _flexcomp(obj: ObjectSpec, mat: Material) -> ET.Element:
         mass=f"{mat.mass:.10g}",
         material=obj.kind,
     )
-    edge = ET.SubElement(flex, "edge", damping="0")
+    edge = ET.SubElement(flex, "edge")  # edge stiffness/damping: not with the discrete integrator
     if mat.edge_solref is not None:
         edge.set("equality", "true")
         edge.set("solref", _fmt(mat.edge_solref))
     elastic = ET.SubElement(
         flex, "elasticity", young=f"{mat.young:.10g}", poisson=f"{mat.poisson:.10g}",
-        thickness=f"{mat.thickness:.10g}", damping="0",
+        thickness=f"{mat.thickness:.10g}", damping=f"{mat.elastic_damping:.10g}",
     )
     if obj.kind == "cloth":
         elastic.set("elastic2d", "both")

@@ -92,6 +92,8 @@ def pull_turn_scene() -> SceneSpec:
         grippers=(parts.rope_end_gripper("puller", obj, 1),),
         obstacles=(parts.table(0.7, (0.6, 0.0), (1.3, 0.6)),),
         goal=GoalSpec("none"),
+        # The turn commands 0.05 rad per step: the step bound must admit the script as written.
+        d_max=0.06,
         bounds=Bounds((-0.7, -0.6, 0.7), (1.9, 0.6, 1.0), 0.05),
         time_limit_steps=1000,
         gamma_s=GAMMA_S,

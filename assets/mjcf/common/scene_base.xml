@@ -25,11 +25,11 @@
     <material name="cloth" rgba="0.2 0.5 0.8 1"/>
   </asset>
   <default>
-    <!-- Obstacles are static geoms. The contact is stiff (solimp near 1, a small margin) so that a
+    <!-- Obstacles are static geoms. The contact is stiff (solimp near 1) so that a
          taut object is held at the surface instead of sinking into it. -->
     <default class="obstacle">
       <geom material="obstacle" condim="3" friction="0.5 0.005 0.0001" solref="0.004 1"
-            solimp="0.95 0.99 0.001" margin="0.001" group="0"/>
+            solimp="0.95 0.99 0.001" group="0"/>
       <default class="table">
         <geom material="table"/>
       </default>
