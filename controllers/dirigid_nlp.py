@@ -33,108 +33,80 @@ _FAR = 1e3  # [m] plane distance of points too far from any obstacle to reach it
 _CONE_EPS = 1e-4  # smoothing of |v| in the cone row, in units of d_max
 
 
-@dataclasses.dataclass(frozen=True)
-class _Layout:
-    """Where each per-state quantity sits in the NLP's parameter vector."""
+# Per-point parameters, in the order of the rows of the (m, P) parameter matrix of the mapped
+# per-point objective (G grippers): per gripper (trans_gain, alpha_gain, rot_gain, d_unit (3),
+# lever (3)), then the plane normal (3) and distance, the desired displacement (3) and the weight.
+def _point_rows(num_g: int) -> int:
+    return 9 * num_g + 8
 
-    num_p: int
-    num_g: int
 
-    @functools.cached_property
-    def slices(self) -> dict[str, tuple[slice, tuple[int, ...]]]:
-        p, g = self.num_p, self.num_g
-        n_cone = g * (g - 1)
-        shapes = {
-            "trans_gain": (p, g), "alpha_gain": (p, g), "d_unit": (p, g, 3), "rot_gain": (p, g),
-            "lever": (p, g, 3), "plane_n": (p, 3), "plane_l": (p,), "delta": (p, 3), "weight": (p,),
-            "coll_n": (g, 3), "coll_b": (g,), "cone_axis": (n_cone, 3), "cone_lever": (n_cone, 3),
-            "cone_on": (n_cone,), "cos_half": (1,), "d_max": (1,), "f_scale": (1,),
-        }
-        out, start = {}, 0
-        for name, shape in shapes.items():
-            size = int(np.prod(shape))
-            out[name] = (slice(start, start + size), shape)
-            start += size
-        return out
-
-    @property
-    def size(self) -> int:
-        return max(s.stop for s, _ in self.slices.values())
-
-    def pack(self, **values) -> np.ndarray:
-        vec = np.zeros(self.size)
-        for name, (sl, shape) in self.slices.items():
-            vec[sl] = np.broadcast_to(np.asarray(values[name], float), shape).ravel()
-        return vec
-
-    def unpack(self, p) -> dict:
-        """Symbolic views of the parameter vector, as lists of rows where a shape has rows."""
-        return {name: p[sl] for name, (sl, _) in self.slices.items()}
+# Scene-level parameters: collision normal (3) and bound per gripper; per cone pair its axis (3),
+# lever (3) and on/off; the cone cosine, the step bound, the objective scale.
+def _global_size(num_g: int, num_pairs: int) -> int:
+    return 4 * num_g + 7 * num_pairs + 3
 
 
 def _soft_plus(x, eps):
     return 0.5 * (x + ca.sqrt(x * x + eps * eps))
 
 
-@functools.lru_cache(maxsize=16)
-def _build_solver(num_p: int, num_g: int, cone_pairs: tuple, solver: str, max_iter: int, tol: float):
-    """The NLP for ``num_p`` points and ``num_g`` grippers; variables are ``dq / d_max``."""
-    lay = _Layout(num_p, num_g)
+def _point_objective(num_g: int) -> ca.Function:
+    """``w |delta - dp|^2`` of one point as a function of the scaled command and its parameters."""
     x = ca.SX.sym("x", 6 * num_g)
-    p = ca.SX.sym("p", lay.size)
-    v = lay.unpack(p)
-    d_max = v["d_max"][0]
+    d_max = ca.SX.sym("d_max")
+    q = ca.SX.sym("q", _point_rows(num_g))
     dq = d_max * x
     # Smoothing of |dx| in alpha's cosine and of the plane projection's max(0, .): 10 um at the
     # default step bound, far below any motion that matters, and it keeps the Hessian bounded.
-    eps_dir = 1e-3 * d_max
-
-    def mat(name, rows, cols):
-        return ca.reshape(v[name], cols, rows).T  # row-major packing
-
-    tg, ag, rg = mat("trans_gain", num_p, num_g), mat("alpha_gain", num_p, num_g), mat("rot_gain", num_p, num_g)
-    du = [mat("d_unit", num_p, 3 * num_g)[:, 3 * g : 3 * g + 3] for g in range(num_g)]
-    lev = [mat("lever", num_p, 3 * num_g)[:, 3 * g : 3 * g + 3] for g in range(num_g)]
-    dp = ca.SX.zeros(num_p, 3)
+    eps = 1e-3 * d_max
+    dp = ca.SX.zeros(3)
     for g in range(num_g):
+        o = 9 * g
+        trans_gain, alpha_gain, rot_gain = q[o], q[o + 1], q[o + 2]
+        d_unit, lever = q[o + 3 : o + 6], q[o + 6 : o + 9]
         dx, dth = dq[6 * g : 6 * g + 3], dq[6 * g + 3 : 6 * g + 6]
-        cos = ca.mtimes(du[g], dx) / ca.sqrt(ca.dot(dx, dx) + eps_dir**2)
-        alpha = ca.exp(ag[:, g] * (cos - 1.0))
-        dp += ca.repmat(tg[:, g] * alpha, 1, 3) * ca.repmat(dx.T, num_p, 1)
-        # dth x r for every point: rows of (r x dth) negated.
-        r = lev[g]
-        cross = ca.horzcat(dth[1] * r[:, 2] - dth[2] * r[:, 1], dth[2] * r[:, 0] - dth[0] * r[:, 2],
-                           dth[0] * r[:, 1] - dth[1] * r[:, 0])
-        dp += ca.repmat(rg[:, g], 1, 3) * cross
-    n = mat("plane_n", num_p, 3)
-    pen = _soft_plus(-ca.sum2(dp * n) - v["plane_l"], 1e-3 * d_max)
-    dp = dp + ca.repmat(pen, 1, 3) * n
-    err = mat("delta", num_p, 3) - dp
-    f = ca.dot(v["weight"], ca.sum2(err * err)) / v["f_scale"][0]
+        cos = ca.dot(d_unit, dx) / ca.sqrt(ca.dot(dx, dx) + eps**2)
+        dp += trans_gain * ca.exp(alpha_gain * (cos - 1.0)) * dx + rot_gain * ca.cross(dth, lever)
+    o = 9 * num_g
+    n, dist, delta, weight = q[o : o + 3], q[o + 3], q[o + 4 : o + 7], q[o + 7]
+    dp += _soft_plus(-ca.dot(dp, n) - dist, eps) * n  # Eq. 9 against the point's nearest plane
+    err = delta - dp
+    return ca.Function("point_objective", [x, d_max, q], [weight * ca.dot(err, err)])
 
-    rows = []
-    for g in range(num_g):
-        c = x[6 * g : 6 * g + 6]
-        rows.append(ca.dot(c, c) - 1.0)  # <= 0
-    coll_n = mat("coll_n", num_g, 3)
-    for g in range(num_g):
-        rows.append((ca.dot(coll_n[g, :].T, dq[6 * g : 6 * g + 3]) - v["coll_b"][g]) / d_max)  # >= 0
-    axis, clev = mat("cone_axis", len(cone_pairs), 3), mat("cone_lever", len(cone_pairs), 3)
-    s = v["cos_half"][0]
+
+@functools.lru_cache(maxsize=16)
+def _build_solver(num_p: int, num_g: int, cone_pairs: tuple, solver: str, max_iter: int, tol: float):
+    """The NLP over ``num_p`` point slots and ``num_g`` grippers; variables are ``dq / d_max``.
+
+    One symbolic expression (SX: CasADi's fastest evaluation for small dense problems) of the
+    per-point objective summed over the slots.
+    """
+    n_pairs = len(cone_pairs)
+    x = ca.SX.sym("x", 6 * num_g)
+    q = ca.SX.sym("q", _point_rows(num_g), num_p)
+    s = ca.SX.sym("s", _global_size(num_g, n_pairs))
+    coll_n = ca.reshape(s[: 3 * num_g], 3, num_g)
+    coll_b = s[3 * num_g : 4 * num_g]
+    o = 4 * num_g
+    cone_axis = ca.reshape(s[o : o + 3 * n_pairs], 3, n_pairs)
+    cone_lever = ca.reshape(s[o + 3 * n_pairs : o + 6 * n_pairs], 3, n_pairs)
+    cone_on = s[o + 6 * n_pairs : o + 7 * n_pairs]
+    cos_half, d_max, f_scale = s[o + 7 * n_pairs], s[o + 7 * n_pairs + 1], s[o + 7 * n_pairs + 2]
+
+    point_f = _point_objective(num_g)
+    f = sum(point_f(x, d_max, q[:, k]) for k in range(num_p)) / f_scale
+
+    rows = [ca.dot(x[6 * g : 6 * g + 6], x[6 * g : 6 * g + 6]) - 1.0 for g in range(num_g)]  # <= 0
+    rows += [(ca.dot(coll_n[:, g], d_max * x[6 * g : 6 * g + 3]) - coll_b[g]) / d_max for g in range(num_g)]
     for j, (g, _k) in enumerate(cone_pairs):
-        dx, dth = x[6 * g : 6 * g + 3], x[6 * g + 3 : 6 * g + 6]
-        rv = clev[j, :].T
-        vel = dx + ca.cross(dth, rv)
-        uv = ca.dot(axis[j, :].T, vel)
-        on = v["cone_on"][j]
+        vel = x[6 * g : 6 * g + 3] + ca.cross(x[6 * g + 3 : 6 * g + 6], cone_lever[:, j])
         # u.v >= s sqrt(|v|^2 + eps^2) - s eps: smooth, v = 0 feasible, and looser than the exact
         # cone by at most s*eps (the answer is checked, and repaired if needed, against the exact one).
-        rows.append(on * (uv - s * ca.sqrt(ca.dot(vel, vel) + _CONE_EPS**2) + s * _CONE_EPS))  # >= 0
-    g_expr = ca.vertcat(*rows)
-    n_cone_rows = len(cone_pairs)
-    lbg = np.concatenate([-np.inf * np.ones(num_g), np.zeros(num_g), np.zeros(n_cone_rows)])
-    ubg = np.concatenate([np.zeros(num_g), np.inf * np.ones(num_g), np.inf * np.ones(n_cone_rows)])
-    nlp = {"x": x, "p": p, "f": f, "g": g_expr}
+        uv = ca.dot(cone_axis[:, j], vel)
+        rows.append(cone_on[j] * (uv - cos_half * ca.sqrt(ca.dot(vel, vel) + _CONE_EPS**2) + cos_half * _CONE_EPS))
+    lbg = np.concatenate([-np.inf * np.ones(num_g), np.zeros(num_g + n_pairs)])
+    ubg = np.concatenate([np.zeros(num_g), np.inf * np.ones(num_g + n_pairs)])
+    nlp = {"x": x, "p": ca.vertcat(ca.vec(q), s), "f": f, "g": ca.vertcat(*rows)}
     if solver == "ipopt":
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": max_iter,
                 "ipopt.tol": tol, "ipopt.warm_start_init_point": "yes", "ipopt.mu_strategy": "adaptive"}
@@ -143,7 +115,7 @@ def _build_solver(num_p: int, num_g: int, cone_pairs: tuple, solver: str, max_it
                 "max_iter": max_iter, "tol_pr": tol, "tol_du": tol, "qpsol": "qrqp",
                 "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
                 "convexify_strategy": "regularize", "error_on_fail": False}
-    return ca.nlpsol("dirigid", solver, nlp, opts), lay, lbg, ubg
+    return ca.nlpsol("dirigid", solver, nlp, opts), lbg, ubg
 
 
 @register("dirigid")
@@ -173,39 +145,49 @@ class DirigidController(Controller):
         self.model = DirectionalRigidity(k_g=cfg.k_g, k_D=cfg.k_D, k_r=cfg.k_r)
         g = scene.num_grippers
         self._pairs = tuple((a, b) for a in range(g) for b in range(g) if a != b)
-        self._solver, self._layout, self._lbg, self._ubg = _build_solver(
-            scene.num_points, g, self._pairs, cfg.solver, cfg.max_iter, cfg.tol
-        )
+        self._build = functools.partial(_build_solver, num_g=g, cone_pairs=self._pairs, solver=cfg.solver,
+                                        max_iter=cfg.max_iter, tol=cfg.tol)
         self._previous = np.zeros(scene.action_size)
         self._lam_g = None
         self._failures = 0
 
     def _parameters(self, problem: Problem, cons, observation: dict) -> np.ndarray:
+        """The NLP's parameter vector at this state: per-point matrix (column-major) then scene data."""
         st = problem.state
         points = observation["points"]
+        num_p, num_g = st.theta.shape
         plane_n = np.zeros_like(points)
-        plane_l = np.full(len(points), _FAR)
+        plane_l = np.full(num_p, _FAR)
         if self.scene.obstacles:
             dist, normal, _ = self.scene.obstacle_set.signed_distance(points)
             near = dist < self.config.plane_range * cons.d_max
             plane_n[near] = normal[near]
             plane_l[near] = np.maximum(dist[near], 0.0)
-        cone_axis = np.zeros((len(self._pairs), 3))
-        cone_lever = np.zeros((len(self._pairs), 3))
-        cone_on = np.zeros(len(self._pairs))
+        per_gripper = np.concatenate(
+            [(st.theta * st.beta)[..., None], st.alpha_gain[..., None], (st.theta * st.w_r)[..., None], st.d_unit,
+             st.r], axis=2,
+        ).reshape(num_p, 9 * num_g)
+        q = np.hstack([per_gripper, plane_n, plane_l[:, None], problem.delta, problem.weight[:, None]])
+        # Only points with a positive weight enter the objective: the NLP gets those, in slots
+        # padded with zero-weight rows (a few solver sizes, each built once).
+        active = np.flatnonzero(problem.weight > 0)
+        slots = min(num_p, max(8, 1 << int(np.ceil(np.log2(max(len(active), 1))))))
+        q_slots = np.zeros((slots, q.shape[1]))
+        q_slots[: len(active)] = q[active]
+        n_pairs = len(self._pairs)
+        cone_axis, cone_lever, cone_on = np.zeros((n_pairs, 3)), np.zeros((n_pairs, 3)), np.zeros(n_pairs)
         for cone in cons.cones:
             j = self._pairs.index((cone.gripper, cone.other))
             cone_axis[j] = cone.axis
             cone_lever[j] = cone.origin - observation["gripper_pos"][cone.gripper]
             cone_on[j] = 1.0
         f_scale = max(float(np.dot(problem.weight, np.einsum("pk,pk->p", problem.delta, problem.delta))), 1e-12)
-        return self._layout.pack(
-            trans_gain=st.theta * st.beta, alpha_gain=st.alpha_gain, d_unit=st.d_unit, rot_gain=st.theta * st.w_r,
-            lever=st.r, plane_n=plane_n, plane_l=plane_l, delta=problem.delta, weight=problem.weight,
-            coll_n=cons.collision_normal, coll_b=cons.collision_rhs, cone_axis=cone_axis, cone_lever=cone_lever,
-            cone_on=cone_on, cos_half=cons.cones[0].cos_half if cons.cones else self.config.s_s,
-            d_max=cons.d_max, f_scale=f_scale,
-        )
+        scene_part = np.concatenate([
+            cons.collision_normal.ravel(), cons.collision_rhs, cone_axis.ravel(), cone_lever.ravel(), cone_on,
+            [cons.cones[0].cos_half if cons.cones else self.config.s_s, cons.d_max, f_scale],
+        ])
+        # q is (slots, m) here; the NLP's (m, slots) matrix is vectorised column-major: row by row.
+        return slots, np.concatenate([q_slots.ravel(), scene_part])
 
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
@@ -213,14 +195,15 @@ class DirigidController(Controller):
         problem = Problem(self.scene, observation, self.model)
         full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s)
         cons, warm, status = feasible_set(self._previous, full)
-        params = self._parameters(problem, cons, observation)
-        args = {"x0": warm / cons.d_max, "p": params, "lbg": self._lbg, "ubg": self._ubg}
+        slots, params = self._parameters(problem, cons, observation)
+        solver, lbg, ubg = self._build(slots)
+        args = {"x0": warm / cons.d_max, "p": params, "lbg": lbg, "ubg": ubg}
         if self._lam_g is not None:
             args["lam_g0"] = self._lam_g
         iters, nlp_evals = 0, 0
         try:
-            sol = self._solver(**args)
-            stats = self._solver.stats()
+            sol = solver(**args)
+            stats = solver.stats()
             iters = int(stats.get("iter_count", 0))
             nlp_evals = int(stats.get("n_call_nlp_f", 0)) + int(stats.get("n_call_nlp_grad_f", 0))
             x = np.asarray(sol["x"], float).ravel() * cons.d_max
