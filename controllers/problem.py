@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.models import DirectionalRigidity
+from controllers.models import DirectionalRigidity, project_onto_obstacles
 from dirigid_suite.grippers import quat_to_rot
 
 
@@ -36,14 +36,23 @@ class Problem:
         self.gripper_pos = np.asarray(observation["gripper_pos"], float)
         self.delta = np.asarray(observation["desired_delta"], float)
         self.weight = np.asarray(observation["desired_weight"], float)
+        # Only weighted points enter the objective: predict all (cheap), project only those.
+        self._active = np.flatnonzero(self.weight > 0)
+        self._obstacles = self.state.obstacles
+        self._active_points = np.asarray(observation["points"], float)[self._active]
         self.evals = 0
 
     def objective_batch(self, dqs: np.ndarray) -> np.ndarray:
         """(N,) objective of the (N, 6G) commands."""
         dqs = np.atleast_2d(dqs)
         self.evals += len(dqs)
-        err = self.delta[None] - self.state.predict_batch(dqs)
-        return np.einsum("p,npk,npk->n", self.weight, err, err)
+        if self._active.size == 0:
+            return np.zeros(len(dqs))
+        dps = self.state.predict_batch(dqs, project=False)[:, self._active]
+        if self._obstacles is not None:
+            dps = project_onto_obstacles(self._active_points, dps, self._obstacles)
+        err = self.delta[None, self._active] - dps
+        return np.einsum("p,npk,npk->n", self.weight[self._active], err, err)
 
     def objective(self, dq: np.ndarray) -> float:
         return float(self.objective_batch(np.asarray(dq, float)[None])[0])

@@ -41,6 +41,14 @@ def project(y: np.ndarray, constraints: ConstraintSet, sides: int = 8, rounds: i
         return y.copy(), True
     num_g = constraints.num_grippers
     d_max = constraints.d_max
+    # The projection onto the balls alone is a radial scaling; when that point satisfies the other
+    # rows it is also the projection onto the whole set (a superset's projection that lands in the
+    # set is the set's projection). The common case, when only the step bound binds.
+    c = y.reshape(num_g, 6)
+    norms = np.linalg.norm(c, axis=1)
+    radial = (c * np.where(norms > d_max, d_max / np.maximum(norms, 1e-300), 1.0)[:, None]).ravel()
+    if constraints.feasible(radial, tol=1e-10):
+        return radial, True
     a_lin, b_lin = constraints.polyhedral(sides)
     # Box |x_i| <= d_max is implied by the ball; it keeps the first QP bounded.
     rows = [a_lin, np.eye(len(y))]
