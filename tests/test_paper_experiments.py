@@ -1,0 +1,91 @@
+"""The paper's controller experiments (Fig. 7, 8, 9, Table I) in quick mode: files and keys."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from dirigid_suite import paper_experiments as pe
+
+
+def _numbers(x):
+    """Every number in a JSON value (recursively)."""
+    if isinstance(x, dict):
+        for v in x.values():
+            yield from _numbers(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from _numbers(v)
+    elif isinstance(x, (int, float)) and not isinstance(x, bool):
+        yield x
+
+
+def _check_json(path, returned):
+    data = json.loads(path.read_text())
+    assert data == returned
+    nums = list(_numbers(data))
+    assert nums and all(math.isfinite(v) for v in nums)
+    return data
+
+
+def _check_png(path):
+    assert path.is_file() and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", path
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("paper")
+
+
+def test_stretching_quick(out):
+    data = _check_json(out / "stretching.json", pe.stretching(out, quick=True))
+    assert set(data["configurations"]) == {"task_d_max", "authors_d_max_0.002"}
+    authors = data["configurations"]["authors_d_max_0.002"]
+    assert all(t["d_max"] == pytest.approx(pe.AUTHORS_D_MAX) for t in authors["tasks"].values())
+    for cfg in data["configurations"].values():
+        assert set(cfg["tasks"]) == {"rope.wrapping_cylinder", "cloth.passing_single_pole"}
+        assert len(cfg["tasks"]["cloth.passing_single_pole"]["runs"]) == 4
+        for task in cfg["tasks"].values():
+            assert task["gamma_s"] > 1 and task["tear_strain"] > task["gamma_s"]
+            for run in task["runs"].values():
+                for key in ("max_stretch_ratio", "steps_above_gamma_s", "torn", "first_torn_step",
+                            "max_stretch_ratio_after_cone", "cone_first_active_step", "max_edge_strain"):
+                    assert key in run
+                assert run["steps"] == pe.QUICK_STEPS
+                assert run["max_stretch_ratio"] >= 1.0 - 1e-9
+                assert len(run["series"]["stretch_ratio"]) == run["steps"]
+                assert run["torn"] == (run["first_torn_step"] is not None)
+            _check_png(out / task["png"])
+    for name in ("stretching_rope", "stretching_cloth", "stretching_rope_dmax0.002", "stretching_cloth_dmax0.002"):
+        _check_png(out / f"{name}.png")
+
+
+def test_task_performance_quick(out):
+    data = _check_json(out / "task_performance.json", pe.task_performance(out, quick=True))
+    assert set(data["tasks"]) == {"rope.matching_zig_path", "cloth.covering_two_cylinders"}
+    for task in data["tasks"].values():
+        assert set(task["runs"]) == {"benchmark", "dirigid"}
+        assert task["final_error_ratio_dirigid_over_benchmark"] > 0
+        for run in task["runs"].values():
+            for key in ("initial_task_error_m", "final_task_error_m", "success", "first_success_step"):
+                assert key in run
+            assert isinstance(run["success"], bool)
+            _check_png(out / run["start_frame"])
+            _check_png(out / run["end_frame"])
+        _check_png(out / task["png"])
+        _check_png(out / task["frames_png"])
+
+
+def test_bench_controllers_quick(out):
+    data = _check_json(out / "bench_controllers.json", pe.bench_controllers(out, quick=True, states=3))
+    assert list(data["tasks"]) == [f"{d}.{t}" for d, t in pe.CONTROL_TASKS]
+    for task in data["tasks"].values():
+        assert set(task["controllers"]) == set(pe.BENCH_CONTROLLERS)
+        for row in task["controllers"].values():
+            assert row["calls"] == 3
+            assert 0 < row["mean_ms"] <= row["max_ms"] and row["p95_ms"] <= row["max_ms"]
+            assert row["mean_model_evals"] >= 1
+        assert task["ratio_mean_dirigid_over_benchmark"] > 0
+    _check_png(out / "bench_controllers.png")
