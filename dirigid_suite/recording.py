@@ -14,8 +14,13 @@ Displacement arrows are drawn ``ARROW_SCALE`` times their length (they are milli
 Timelines: ``step`` (sequence) and ``sim_time`` (duration, ``step * dt``); no wall-clock timeline, and
 the recording id is a hash of task, controller, configuration and the task's random state, so the
 same rollout decodes to the same recording (:func:`read_recording`). The bytes differ: Rerun draws
-row and chunk ids itself, and its writer thread cuts chunks by wall time. ``solve_time_s`` is a
-wall-clock measurement, the one metric that differs between reruns of a real optimiser.
+row and chunk ids itself, and batches are also cut by wall time. ``solve_time_s`` is a wall-clock
+measurement, the one metric that differs between reruns of a real optimiser.
+
+Per-step data is sent in batches of ``BATCH_STEPS`` steps (or every ``BATCH_SECONDS``) and Rerun's
+writer thread appends to the file every 0.2 s, so the file grows while the rollout runs; ``close``
+writes the rest and is reached when a run raises or is interrupted (``run_episode`` closes in a
+``finally``). A process killed outright loses at most its last batch.
 
 Only this module imports ``rerun``; the rest of the package loads it on demand.
 """
@@ -25,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import time
 import uuid
 
 import numpy as np
@@ -37,7 +43,8 @@ from dirigid_suite.rollout import control_error
 
 APPLICATION_ID = "dirigid"
 ARROW_SCALE = 20.0
-METRICS_EVERY = 20  # steps between sends of the buffered metrics (and at close)
+BATCH_STEPS = 20  # per-step data is sent in batches of this many steps (and at close) ...
+BATCH_SECONDS = 0.5  # ... or after this long, whichever comes first
 _NAMESPACE = uuid.UUID("7b1f3c2e-5d0a-4e8b-9a61-2f4c8d9e0b17")
 _HALFSPACE_HALF = (2.0, 2.0, 0.005)  # [m] a halfspace is drawn as this box just below its plane
 _GRIPPER_HALF = 0.012  # [m]
@@ -191,16 +198,28 @@ def _cone_strips(cones) -> list[np.ndarray]:
     return strips
 
 
+def _duration(steps: np.ndarray, dt: float) -> np.ndarray:
+    """``sim_time`` of ``steps`` as exact nanoseconds (the same values whichever API logs them)."""
+    return np.round(np.asarray(steps, dtype=np.int64) * dt * 1e9).astype("timedelta64[ns]")
+
+
+def _strips(flat: np.ndarray) -> pa.Array:
+    """``(2E, 3)`` segment end points as E two-point line strips, one Arrow array (no per-strip loop)."""
+    dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
+    offsets = pa.array(np.arange(0, len(flat) + 1, 2, dtype=np.int32))
+    inner = pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(flat, np.float32).ravel()), type=dtype.value_type)
+    return pa.ListArray.from_arrays(offsets, inner, type=dtype)
+
+
 def _scalar_chunks(steps: list[int], dt: float, rows: list[dict[str, float]]) -> list:
     """``metrics/<name>`` Scalars chunks of the buffered ``rows`` (one dict per step; a metric missing
-    from a row is null there, i.e. not logged at that step)."""
+    from a row is null there, i.e. not logged at that step), built from one Arrow record batch."""
     names = list(dict.fromkeys(name for row in rows for name in row))
-    k = np.asarray(steps, dtype=np.int64)
     fields = [
         pa.field("step", pa.int64(), metadata={"rerun:kind": "index", "rerun:index_name": "step"}),
         pa.field("sim_time", pa.duration("ns"), metadata={"rerun:kind": "index", "rerun:index_name": "sim_time"}),
     ]
-    columns = [pa.array(k), pa.array(np.round(k * dt * 1e9).astype("timedelta64[ns]"))]
+    columns = [pa.array(np.asarray(steps, dtype=np.int64)), pa.array(_duration(steps, dt))]
     for name in names:
         values = [row.get(name) for row in rows]
         present = np.array([v is not None for v in values])
@@ -214,8 +233,67 @@ def _scalar_chunks(steps: list[int], dt: float, rows: list[dict[str, float]]) ->
     return rr.chunk.Chunk.from_record_batch(pa.RecordBatch.from_arrays(columns, schema=pa.schema(fields)))
 
 
+class _Batch:
+    """Per-step rows, sent as one chunk per entity every ``BATCH_STEPS`` steps (or ``BATCH_SECONDS``).
+
+    A ``log`` call costs 30-50 us whatever its size and a rope step has about twenty of them; one
+    ``send_columns`` of twenty rows costs about as much as one ``log``. Batching takes recording
+    from ~0.7 ms to ~0.1 ms per rope step.
+    """
+
+    def __init__(self, rec, dt: float):
+        self.rec, self.dt = rec, dt
+        self.entities: dict[str, tuple[type, list[int], dict[str, list[np.ndarray]]]] = {}
+        self.metric_steps: list[int] = []
+        self.metric_rows: list[dict[str, float]] = []
+        self.last_sent = time.perf_counter()
+
+    def begin_step(self, k: int) -> None:
+        self.k = int(k)
+        self.metric_steps.append(self.k)
+        self.metric_rows.append({})
+
+    def metric(self, name: str, value) -> None:
+        self.metric_rows[-1][name] = float(value)
+
+    def add(self, path: str, archetype: type, **fields: np.ndarray) -> None:
+        """A row of ``archetype`` ``fields`` (arrays with one instance per row of their first axis)."""
+        entry = self.entities.get(path)
+        if entry is None:
+            entry = self.entities[path] = (archetype, [], {name: [] for name in fields})
+        entry[1].append(self.k)
+        for name, value in fields.items():
+            entry[2][name].append(value)
+
+    def due(self) -> bool:
+        return len(self.metric_steps) >= BATCH_STEPS or time.perf_counter() - self.last_sent >= BATCH_SECONDS
+
+    def send(self) -> None:
+        for path, (archetype, steps, fields) in self.entities.items():
+            if not steps:
+                continue
+            k = np.asarray(steps, dtype=np.int64)
+            lengths = [len(v) for v in next(iter(fields.values()))]
+            if archetype is rr.LineStrips3D:  # rows of (2E, 3) segment ends
+                columns = rr.LineStrips3D.columns(strips=_strips(np.concatenate(fields["strips"])))
+                columns = columns.partition([n // 2 for n in lengths])
+            else:
+                columns = archetype.columns(**{name: np.concatenate(v) for name, v in fields.items()})
+                columns = columns.partition(lengths)
+            self.rec.send_columns(path, indexes=[rr.TimeColumn("step", sequence=k),
+                                                 rr.TimeColumn("sim_time", duration=_duration(k, self.dt))],
+                                  columns=columns)
+            steps.clear()
+            for v in fields.values():
+                v.clear()
+        if self.metric_rows:
+            self.rec.send_chunks(_scalar_chunks(self.metric_steps, self.dt, self.metric_rows))
+            self.metric_steps, self.metric_rows = [], []
+        self.last_sent = time.perf_counter()
+
+
 class Recorder:
-    """Writes a rollout to ``path`` as it runs; the file is readable after any step.
+    """Writes a rollout to ``path`` as it runs (a readable file at any time; see the module notes).
 
     Args:
         path: the ``.rrd`` file to write (overwritten).
@@ -236,11 +314,6 @@ class Recorder:
         self._closed = False
         self._debug_logged: set[str] = set()
         self._last_status = None
-        self._steps = 0
-        # Metrics are buffered and sent as one Arrow batch every METRICS_EVERY steps: one ``log`` per
-        # metric per step would cost more than everything else in a rope step together.
-        self._row_steps: list[int] = []
-        self._rows: list[dict[str, float]] = []
         names = [g.name for g in self.scene.spec.grippers]
         self._grippers = names
         self.rec = rr.RecordingStream(
@@ -256,7 +329,7 @@ class Recorder:
             + (f" / seed {self.config['seed']}" if "seed" in self.config else "")
         )
         self._edge_index = np.ascontiguousarray(self.scene.edges, dtype=np.int64).ravel()
-        self._edge_offsets = pa.array(np.arange(0, self._edge_index.size + 1, 2, dtype=np.int32))
+        self._batch = _Batch(self.rec, self.scene.dt)
         self._log_static()
 
     # -- static -------------------------------------------------------------------------------------
@@ -278,53 +351,46 @@ class Recorder:
         rec.log("desired/delta", rr.Arrows3D.from_fields(colors=[[40, 180, 60]]), static=True)
         rec.log("predicted/delta", rr.Arrows3D.from_fields(colors=[[230, 140, 30]]), static=True)
         rec.log("command", rr.Arrows3D.from_fields(colors=[[220, 40, 40]]), static=True)
+        rec.log("constraints/cones", rr.LineStrips3D.from_fields(colors=[[200, 60, 200]]), static=True)
+        rec.log("constraints/collision_normals", rr.Arrows3D.from_fields(colors=[[230, 200, 30]]), static=True)
         for name in self._grippers:
             rec.log(f"grippers/{name}", rr.Boxes3D(half_sizes=[[_GRIPPER_HALF] * 3], colors=[[220, 60, 60]],
                                                    fill_mode="solid"), static=True)
 
     # -- per step -----------------------------------------------------------------------------------
 
-    def _edge_strips(self, points: np.ndarray):
-        """The edges as 2-point line strips, built as one Arrow array (no per-edge Python loop)."""
-        dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
-        flat = pa.array(points[self._edge_index].astype(np.float32).ravel())
-        inner = pa.FixedSizeListArray.from_arrays(flat, type=dtype.value_type)
-        return rr.LineStrips3D.from_fields(strips=pa.ListArray.from_arrays(self._edge_offsets, inner, type=dtype))
-
-    def _scalar(self, name: str, value) -> None:
-        self._rows[-1][name] = float(value)
-
-    def _send_metrics(self) -> None:
-        if self._rows:
-            self.rec.send_chunks(_scalar_chunks(self._row_steps, self.scene.dt, self._rows))
-            self._row_steps, self._rows = [], []
+    def _set_time(self, k: int) -> None:
+        """Time of the rare entries logged one by one (status lines, cones, clears)."""
+        self.rec.set_time("step", sequence=int(k))
+        self.rec.set_time("sim_time", duration=_duration([k], self.scene.dt)[0])
 
     def flush(self) -> None:
         """Write everything logged so far to the file (blocks until it is written)."""
-        self._send_metrics()
+        self._batch.send()
         self.rec.flush()
 
     def _log_debug(self, observation: dict, debug: dict) -> None:
         """Controller internals, when it exposes them; entities no longer reported are cleared."""
-        rec, points = self.rec, observation["points"]
-        logged = set()
+        points, logged = observation["points"], set()
         predicted = debug.get("predicted_delta")
         if predicted is not None:
-            rec.log("predicted/delta", rr.Arrows3D(origins=points, vectors=ARROW_SCALE * np.asarray(predicted)))
+            self._batch.add("predicted/delta", rr.Arrows3D, origins=points,
+                            vectors=ARROW_SCALE * np.asarray(predicted, dtype=float))
             logged.add("predicted/delta")
-        cones = debug.get("cones")
-        if cones:
-            rec.log("constraints/cones", rr.LineStrips3D(_cone_strips(cones), colors=[[200, 60, 200]]))
-            logged.add("constraints/cones")
         normals = debug.get("collision_normals")
         if normals:
-            origins = np.array([o for o, _ in normals], dtype=float)
-            vectors = _CONE_LENGTH * np.array([n for _, n in normals], dtype=float)
-            rec.log("constraints/collision_normals",
-                    rr.Arrows3D(origins=origins, vectors=vectors, colors=[[230, 200, 30]]))
+            self._batch.add("constraints/collision_normals", rr.Arrows3D,
+                            origins=np.array([o for o, _ in normals], dtype=float),
+                            vectors=_CONE_LENGTH * np.array([n for _, n in normals], dtype=float))
             logged.add("constraints/collision_normals")
+        cones = debug.get("cones")
+        if cones or self._debug_logged - logged:
+            self._set_time(self._batch.k)
+        if cones:  # variable shape and only while stretched: logged one by one
+            self.rec.log("constraints/cones", rr.LineStrips3D(_cone_strips(cones)))
+            logged.add("constraints/cones")
         for path in self._debug_logged - logged:
-            rec.log(path, rr.Clear(recursive=False))
+            self.rec.log(path, rr.Clear(recursive=False))
         self._debug_logged = logged
 
     def log_step(self, k: int, observation: dict, action=None, controller=None, before: dict | None = None):
@@ -340,48 +406,45 @@ class Recorder:
         """
         if self._closed:
             raise RuntimeError(f"recording {self.path} is closed")
-        rec, obs = self.rec, observation
-        self._row_steps.append(int(k))
-        self._rows.append({})
-        rec.set_time("step", sequence=int(k))
-        rec.set_time("sim_time", duration=float(k) * self.scene.dt)
+        obs, batch = observation, self._batch
+        batch.begin_step(k)
         points = np.asarray(obs["points"], dtype=float)
-        rec.log("object/points", rr.Points3D(points))
-        rec.log("object/edges", self._edge_strips(points))
+        batch.add("object/points", rr.Points3D, positions=points)
+        batch.add("object/edges", rr.LineStrips3D, strips=points[self._edge_index])
+        quat = np.asarray(obs["gripper_quat"], dtype=float)[:, [1, 2, 3, 0]]  # wxyz -> Rerun's xyzw
         for g, name in enumerate(self._grippers):
-            rec.log(f"grippers/{name}", rr.Transform3D(
-                translation=obs["gripper_pos"][g], quaternion=rr.Quaternion(xyzw=_quat_xyzw(obs["gripper_quat"][g]))
-            ))
-        rec.log("desired/delta", rr.Arrows3D(origins=points, vectors=ARROW_SCALE * obs["desired_delta"]))
+            batch.add(f"grippers/{name}", rr.Transform3D, translation=obs["gripper_pos"][g : g + 1],
+                      quaternion=quat[g : g + 1])
+        batch.add("desired/delta", rr.Arrows3D, origins=points, vectors=ARROW_SCALE * obs["desired_delta"])
         for name in STATE_METRICS:
-            self._scalar(name, obs[name])
+            batch.metric(name, obs[name])
         for g, name in enumerate(self._grippers):
-            self._scalar(f"min_obstacle_distance/{name}", obs["gripper_obstacle_distance"][g])
+            batch.metric(f"min_obstacle_distance/{name}", obs["gripper_obstacle_distance"][g])
         if action is not None:
             self._log_control(obs, np.asarray(action, dtype=float), controller, before)
-        self._steps += 1
-        if self._steps % METRICS_EVERY == 0:
-            self._send_metrics()
+        if batch.due():
+            batch.send()
 
     def _log_control(self, obs: dict, action: np.ndarray, controller, before: dict | None) -> None:
-        rec = self.rec
+        batch = self._batch
         if before is not None:
-            origins = np.asarray(before["gripper_pos"], dtype=float)
-            rec.log("command", rr.Arrows3D(origins=origins, vectors=ARROW_SCALE * action.reshape(-1, 6)[:, :3]))
-            self._scalar("control_error", control_error(before, obs))
+            batch.add("command", rr.Arrows3D, origins=np.asarray(before["gripper_pos"], dtype=float),
+                      vectors=ARROW_SCALE * action.reshape(-1, 6)[:, :3])
+            batch.metric("control_error", control_error(before, obs))
         info = getattr(controller, "last_info", None)
         if info is not None:
-            self._scalar("solve_time_s", info.solve_time_s)
-            self._scalar("model_evals", info.model_evals)
-            self._scalar("iterations", info.iterations)
-            self._scalar("objective", info.objective)
-            self._scalar("active_constraints", len(info.active_constraints))
-            self._scalar("failures", getattr(info, "failures", 0))
+            batch.metric("solve_time_s", info.solve_time_s)
+            batch.metric("model_evals", info.model_evals)
+            batch.metric("iterations", info.iterations)
+            batch.metric("objective", info.objective)
+            batch.metric("active_constraints", len(info.active_constraints))
+            batch.metric("failures", getattr(info, "failures", 0))
             status = (info.status, tuple(info.active_constraints))
             if status != self._last_status:  # a log line only when something changes
                 level = rr.TextLogLevel.INFO if info.status == "ok" else rr.TextLogLevel.WARN
                 text = f"status: {info.status}; active: {', '.join(info.active_constraints) or 'none'}"
-                rec.log("controller/status", rr.TextLog(text, level=level))
+                self._set_time(batch.k)
+                self.rec.log("controller/status", rr.TextLog(text, level=level))
                 self._last_status = status
         debug = getattr(controller, "last_debug", None)
         if isinstance(debug, dict):
@@ -389,7 +452,7 @@ class Recorder:
             if predicted is not None and before is not None:
                 actual = obs["points"] - before["points"]
                 err = np.sqrt(np.mean(np.sum((np.asarray(predicted) - actual) ** 2, axis=1)))
-                self._scalar("model_error", err)
+                batch.metric("model_error", err)
             # Debug arrows start at the points the controller saw.
             self._log_debug(before if before is not None else obs, debug)
         elif self._debug_logged:

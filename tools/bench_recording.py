@@ -2,11 +2,13 @@
 
     python tools/bench_recording.py --out bench/ [--steps 200]
 
-For each case, the same steps are run twice from the same seed: once plain, once recorded to an
-``.rrd`` file. Reported per step [ms]: the median of the plain step (controller + simulation), the
-median of the recorded step, their difference (what recording costs the loop, background writer
-thread included), and the median of ``Recorder.log_step`` alone. Goals: <= 1 ms for the rope,
-<= 3 ms for the 20 x 20 cloth. Prints a table and writes ``bench_recording.json`` into ``--out``.
+For each case, the same steps are run from the same seed plain and recorded to an ``.rrd`` file,
+alternately ``--repeats`` times. Reported per step [ms]: the median of the plain step (controller +
+simulation), the median of the recorded step (each the smallest over the repeats: on a shared
+machine the smallest is the least disturbed), their difference (what recording costs the loop,
+Rerun's writer thread included; the goal applies to it), and the median and mean of
+``Recorder.log_step`` alone (the mean includes the batches sent every 20 steps). Goals: <= 1 ms for
+the rope, <= 3 ms for the 20 x 20 cloth. Prints a table and writes ``bench_recording.json``.
 """
 
 from __future__ import annotations
@@ -14,16 +16,21 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import pathlib
 import tempfile
 import time
 
-import numpy as np
+# One BLAS thread (as in bench_sim): on a shared machine a woken second BLAS thread would measure the
+# scheduler rather than the recording.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import controllers
-import dirigid_suite
-from dirigid_suite import cloth, scene_parts
-from dirigid_suite.spec import ObjectSpec
+import numpy as np  # noqa: E402
+
+import controllers  # noqa: E402
+import dirigid_suite  # noqa: E402
+from dirigid_suite import cloth, scene_parts  # noqa: E402
+from dirigid_suite.spec import ObjectSpec  # noqa: E402
 
 GOALS_MS = {"rope.wrapping_cylinder": 1.0, "cloth 20x20 pull_turn": 3.0}
 
@@ -83,35 +90,45 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bench", help="output folder for bench_recording.json")
     parser.add_argument("--steps", type=int, default=200, help="control steps per run")
+    parser.add_argument("--repeats", type=int, default=3, help="plain and recorded runs per case")
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name, make_env, ctrl in _cases():
-            plain, _ = _run(make_env, ctrl, args.steps)
             rrd = pathlib.Path(tmp) / "bench.rrd"
-            recorded, logging = _run(make_env, ctrl, args.steps, rrd_path=rrd)
+            plain, recorded, logging = [], [], []
+            for _ in range(max(args.repeats, 1)):
+                plain.append(np.median(_run(make_env, ctrl, args.steps)[0]))
+                total, log_times = _run(make_env, ctrl, args.steps, rrd_path=rrd)
+                recorded.append(np.median(total))
+                logging.append(log_times)
+            logging = np.concatenate(logging)
             rows.append({
                 "case": name,
                 "points": int(make_env().task.scene.num_points),
-                "steps": int(len(recorded)),
-                "plain_step_ms": 1e3 * float(np.median(plain)),
-                "recorded_step_ms": 1e3 * float(np.median(recorded)),
-                "overhead_ms": 1e3 * float(np.median(recorded) - np.median(plain)),
+                "steps": args.steps,
+                "repeats": len(plain),
+                "plain_step_ms": 1e3 * float(min(plain)),
+                "recorded_step_ms": 1e3 * float(min(recorded)),
+                "overhead_ms": 1e3 * float(min(recorded) - min(plain)),
                 "log_step_ms": 1e3 * float(np.median(logging)),
-                "file_kb_per_step": rrd.stat().st_size / 1024 / max(len(recorded), 1),
+                "log_step_mean_ms": 1e3 * float(np.mean(logging)),
+                "file_kb_per_step": rrd.stat().st_size / 1024 / (args.steps + 1),
                 "goal_ms": GOALS_MS[name],
             })
     header = f"{'case':<24} {'P':>4} {'plain':>8} {'recorded':>9} {'overhead':>9} {'log_step':>9} " \
-             f"{'kB/step':>8} {'goal':>5}"
+             f"{'mean':>7} {'kB/step':>8} {'goal':>5}"
     print(header + "\n" + "-" * len(header))
     for r in rows:
-        ok = "ok" if r["log_step_ms"] <= r["goal_ms"] else "OVER"
+        ok = "ok" if max(r["overhead_ms"], r["log_step_mean_ms"]) <= r["goal_ms"] else "OVER"
         print(f"{r['case']:<24} {r['points']:>4} {r['plain_step_ms']:>8.3f} {r['recorded_step_ms']:>9.3f} "
-              f"{r['overhead_ms']:>9.3f} {r['log_step_ms']:>9.3f} {r['file_kb_per_step']:>8.1f} "
+              f"{r['overhead_ms']:>9.3f} {r['log_step_ms']:>9.3f} {r['log_step_mean_ms']:>7.3f} "
+              f"{r['file_kb_per_step']:>8.1f} "
               f"{r['goal_ms']:>4.0f}  {ok}")
-    print("(per step, ms; overhead = median recorded - median plain; log_step = the recorder call alone)")
+    print("(per step, ms; overhead = median recorded - median plain step; log_step = median of the "
+          "recorder call alone, mean = its mean, batches included)")
     (out / "bench_recording.json").write_text(json.dumps({"steps": args.steps, "cases": rows}, indent=2))
     return 0
 
