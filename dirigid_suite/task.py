@@ -71,6 +71,20 @@ class DeformableTask(base.Task):
     ``gripper_obstacle_normal`` (G, 3) unit, from the nearest obstacle toward the gripper,
     ``gripper_obstacle_point`` (G, 3) the gripper's point nearest to that obstacle [m],
     ``unstable`` () bool (the simulation diverged and the episode was ended).
+
+    Arm mode (``gripper="iiwa"``, :mod:`dirigid_suite.arms.scene`): the gripper pose is measured at
+    each hand's grasp site, and ``gripper_obstacle_*`` are computed over the hand's geoms (palm and
+    fingers). Added keys, per arm ``g`` and moving link ``k`` (L = 8: link1 .. link7, then the hand;
+    names in ``task.grippers.link_names``): ``joint_positions`` (G, 7) [rad], ``tracking_error`` (G,)
+    [m] (grasp site vs its commanded target), ``link_obstacle_distance`` (G, L) [m] (signed, capped at
+    1 m), ``link_obstacle_normal`` (G, L, 3) unit, from the nearest obstacle toward the link (zero
+    where none is within 1 m),
+    ``link_obstacle_point`` (G, L, 3) the link's witness point, and ``link_command_jacobian``
+    (G, L, 3, 6), the displacement of that point per gripper command ``[dx_g, dth_g]`` under the arm's
+    inverse kinematics. A controller's per-link collision row (design §5) is then
+    ``distance + normal . (J @ dq_g) >= l_c``; the witness point relative to the gripper,
+    ``link_obstacle_point - gripper_pos``, gives the rigid-body version ``dx + dth x r``, exact for the
+    hand and a first approximation for the links.
     Action: (6G,) ``[dx_g, dth_g]`` per gripper, world frame, each gripper's 6-vector clipped to
     norm ``d_max``. Reward: ``-task_error`` (0 for goal-less tasks).
     """
@@ -96,9 +110,12 @@ class DeformableTask(base.Task):
         """Resolve names to ids and build the static :class:`Scene` (once per compiled model)."""
         m = physics.model.ptr
         g_count = len(self.spec.grippers)
-        if self.config.gripper != "floating":
-            raise NotImplementedError(f"gripper mode {self.config.gripper!r} is not available yet")
-        self.grippers = FloatingGrippers(m, g_count, self.spec.control_dt)
+        if self.config.gripper == "floating":
+            self.grippers = FloatingGrippers(m, g_count, self.spec.control_dt)
+        else:
+            from dirigid_suite.arms.scene import ArmGrippers  # loaded on demand
+
+            self.grippers = ArmGrippers(m, self.spec)
         vert_bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{OBJECT_NAME}_{i}")
                        for i in range(self.spec.object.num_points)]
         self._vertex_dofs = np.concatenate(
@@ -115,7 +132,10 @@ class DeformableTask(base.Task):
         geom_names = []
         self._gripper_geoms = []
         for g in range(g_count):
-            ids = [i for i in range(m.ngeom) if m.geom_bodyid[i] == self.grippers.body_ids[g]]
+            if self.config.gripper == "floating":
+                ids = [i for i in range(m.ngeom) if m.geom_bodyid[i] == self.grippers.body_ids[g]]
+            else:  # the hand: palm and fingers, so the collision rows see the real hand
+                ids = [int(i) for i in self.grippers.hand_geoms[g]]
             self._gripper_geoms.append(np.array(ids, dtype=int))
             geom_names.append(tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) for i in ids))
         flex_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, OBJECT_NAME)
@@ -283,6 +303,16 @@ class DeformableTask(base.Task):
             "gripper_obstacle_point": witness,
             "unstable": np.bool_(self.unstable),
         }
+        if self.config.gripper != "floating":
+            links = self.grippers.link_obstacles(d)
+            self._last.update(
+                joint_positions=self.grippers.joint_positions(d),
+                tracking_error=self.grippers.tracking_error(d),
+                link_obstacle_distance=links.distance,
+                link_obstacle_normal=links.normal,
+                link_obstacle_point=links.point,
+                link_command_jacobian=links.command_jacobian,
+            )
         return self._last
 
     def get_observation(self, physics) -> dict[str, np.ndarray]:
@@ -296,6 +326,13 @@ class DeformableTask(base.Task):
             "torn": (), "task_error": (), "max_penetration": (), "gripper_obstacle_distance": (g,),
             "gripper_obstacle_normal": (g, 3), "gripper_obstacle_point": (g, 3), "unstable": (),
         }
+        if self.config.gripper != "floating":
+            n_links = len(self.grippers.link_names[0])
+            shapes.update(
+                joint_positions=(g, 7), tracking_error=(g,), link_obstacle_distance=(g, n_links),
+                link_obstacle_normal=(g, n_links, 3), link_obstacle_point=(g, n_links, 3),
+                link_command_jacobian=(g, n_links, 3, 6),
+            )
         flags = ("torn", "unstable")
         return {k: specs.Array(s, bool if k in flags else np.float64, name=k) for k, s in shapes.items()}
 
