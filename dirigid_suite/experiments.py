@@ -262,32 +262,6 @@ def plot_compare(rows: Sequence[dict], out) -> list[pathlib.Path]:
     return paths
 
 
-def plot_series(out, task: str, controllers: Sequence[str], seed: int, metric: str, path, ylabel: str,
-                line: float | None = None) -> bool:
-    """``metric`` vs time of ``task`` for each controller, from ``out/series``; False if none exists."""
-    fig = _figure(7.0, 3.6)
-    ax = fig.add_subplot()
-    drawn = False
-    for j, c in enumerate(controllers):
-        file = pathlib.Path(out) / "series" / f"{_slug(task, c, seed)}.npz"
-        if not file.exists():
-            continue
-        data = np.load(file)
-        y = data[metric]
-        ax.plot((np.arange(len(y)) + 1) * float(data["dt"]), y, color=f"C{j}", label=c)
-        drawn = True
-    if not drawn:
-        return False
-    if line is not None:
-        ax.axhline(line, color="k", lw=0.8, ls="--", label="threshold")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(task, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=110)
-    return True
-
-
 # -- bench --------------------------------------------------------------------------------------------
 
 
@@ -336,15 +310,11 @@ REPRODUCE_CONTROLLERS = ("benchmark", "dirigid", "dirigid_pgd")
 QUICK_STEPS = 60
 
 
+COMPARABLE = 1.25  # model errors within this factor of each other count as comparable
+
+
 def _verdict(ratio: float) -> str:
-    return "lower" if ratio < 0.9 else ("comparable" if ratio <= 1.1 else "higher")
-
-
-def _gamma_s(task_id: str) -> float:
-    import dirigid_suite
-
-    domain, task = split_task(task_id)
-    return float(getattr(dirigid_suite, domain).SCENES[task]().gamma_s)
+    return "lower" if ratio < 1 / COMPARABLE else ("comparable" if ratio <= COMPARABLE else "higher")
 
 
 def _model_accuracy(out: pathlib.Path, tasks: Sequence[str], steps: int | None, seed: int, log) -> list[str]:
@@ -381,74 +351,83 @@ def _model_accuracy(out: pathlib.Path, tasks: Sequence[str], steps: int | None, 
         ax.legend(fontsize=8)
         fig.savefig(out / f"model_accuracy_{domain}.png", dpi=110)
         figures.append(f"![{task_id}](model_accuracy_{domain}.png)")
-    lines += ["", "Ratio: directional / diminishing; measured: lower (< 0.9), comparable (0.9-1.1) or higher.",
-              ""] + figures + [""]
+    lines += ["", f"Ratio: directional / diminishing; measured: lower (< {1 / COMPARABLE:.2f}), comparable "
+              f"(up to {COMPARABLE:g}x either way) or higher.", ""] + figures + [""]
     return lines
 
 
-def _controller_sections(rows: list[dict], ctrls: Sequence[str], out: pathlib.Path, seed: int,
-                         steps: int | None) -> list[str]:
-    """Table I, model evaluations (Table II), stretching (Fig. 7) and task performance (Fig. 8, 9)."""
-    mean = {(r["task"], r["controller"]): r for r in summarise(rows, (
-        "mean_solve_time_ms", "mean_model_evals", "max_stretch_ratio", "final_task_error", "torn",
-        "max_penetration", "steps"))}
-    tasks = list(PAPER_TABLE_I_MS)
+def _controller_sections(rows: list[dict], ctrls: Sequence[str], steps: int | None) -> list[str]:
+    """One table of the compared episodes beside the paper's Table I times and Table II evaluations."""
+    metrics = ("steps", "mean_solve_time_ms", "mean_model_evals", "max_stretch_ratio", "torn", "final_task_error")
+    mean = {(r["task"], r["controller"]): r for r in summarise(rows, metrics)}
     limit = "each task's full time limit" if steps is None else f"at most {steps} steps per episode"
-    lines = ["## Controllers", "", f"Episodes: {', '.join(ctrls)} on the four control tasks, {limit}.", ""]
-    lines += ["### Computation time per controller call (paper Table I)", "",
-              "Mean wall time of one call [ms]. The paper's BM is `benchmark`; its NM (projected numerical",
-              "gradient) is `dirigid_pgd`; `dirigid` is the same problem as a CasADi NLP. The paper ran on",
-              "an i7-8700K; its NM times are 34-236 ms.", ""]
-    head = ["task", "paper BM", *(f"{c}" for c in ctrls if c == "benchmark"), "paper NM",
-            *(c for c in ctrls if c != "benchmark")]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for t in tasks:
-        bm, nm = PAPER_TABLE_I_MS[t]
-        cells = [f"`{t}`", f"{bm:.1f}"]
-        cells += [_cell(mean, t, c, "mean_solve_time_ms", ".1f") for c in ctrls if c == "benchmark"]
-        cells += [f"{nm:.1f}"] + [_cell(mean, t, c, "mean_solve_time_ms", ".1f") for c in ctrls if c != "benchmark"]
-        lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "### Model evaluations per call (paper Table II, bottom row)", "",
-              "| task | paper NM | " + " | ".join(ctrls) + " |", "|" + "---|" * (len(ctrls) + 2)]
-    for t in tasks:
-        lines.append(f"| `{t}` | {PAPER_EVALS[t]:.1f} | "
-                     + " | ".join(_cell(mean, t, c, "mean_model_evals", ".1f") for c in ctrls) + " |")
-    lines += ["", "### Stretching avoidance (paper Fig. 7)", "",
-              "Largest stretching ratio gamma of the episode and whether the object tore (the task ends",
-              "then). Paper: the benchmark's gamma grows past the threshold (the cloth tears after about",
-              "2 s); the new controller's stays near the threshold.", "",
-              "| task | gamma_s | " + " | ".join(f"{c} max gamma (torn)" for c in ctrls) + " |",
-              "|" + "---|" * (len(ctrls) + 2)]
-    figures = []
-    for t in ("rope.wrapping_cylinder", "cloth.passing_single_pole"):
-        cells = [f"{_cell(mean, t, c, 'max_stretch_ratio', '.3f')} ({_cell(mean, t, c, 'torn', '.0f')})"
-                 for c in ctrls]
-        lines.append(f"| `{t}` | {_gamma_s(t):.4g} | " + " | ".join(cells) + " |")
-        name = f"stretch_{t.replace('.', '_')}.png"
-        if plot_series(out / "compare", t, ctrls, seed, "stretch_ratio", out / name, "gamma", _gamma_s(t)):
-            figures.append(f"![{t}]({name})")
-    lines += [""] + figures
-    lines += ["", "### Task performance (paper Fig. 8 and 9)", "",
-              "Final task error [m] (sum over uncovered targets of their distance to the object). Paper:",
-              "both controllers reach about the same configurations.", "",
-              "| task | " + " | ".join(ctrls) + " |", "|" + "---|" * (len(ctrls) + 1)]
-    figures = []
-    for t in ("rope.matching_zig_path", "cloth.covering_two_cylinders"):
-        lines.append(f"| `{t}` | " + " | ".join(_cell(mean, t, c, "final_task_error", ".4g") for c in ctrls) + " |")
-        name = f"task_error_{t.replace('.', '_')}.png"
-        if plot_series(out / "compare", t, ctrls, seed, "task_error", out / name, "task error [m]"):
-            figures.append(f"![{t}]({name})")
-    lines += [""] + figures
+    lines = ["## Controllers (paper Table I, Table II evaluations, Fig. 7-9)", "",
+             f"`dirigid compare` of {', '.join(ctrls)} on the control tasks, {limit}. Paper columns: Table I",
+             "(i7-8700K; BM for `benchmark`, the new method for the others) and Table II's evaluations.", "",
+             "| task | controller | steps | solve ms | paper ms | model evals | paper evals | max gamma | torn | "
+             "final task error |", "|" + "---|" * 10]
+    for t in PAPER_TABLE_I_MS:
+        for c in ctrls:
+            r = mean.get((t, c))
+            if r is None:
+                continue
+            bm, nm = PAPER_TABLE_I_MS[t]
+            paper_ms, paper_evals = (bm, "-") if c == "benchmark" else (nm, f"{PAPER_EVALS[t]:.1f}")
+            lines.append(f"| `{t}` | {c} | {r['steps']:.0f} | {r['mean_solve_time_ms']:.1f} | {paper_ms:.1f} | "
+                         f"{r['mean_model_evals']:.1f} | {paper_evals} | {r['max_stretch_ratio']:.3f} | "
+                         f"{r['torn']:.0f} | {r['final_task_error']:.4g} |")
+    lines += ["", "![final task error](compare/final_task_error.png)",
+              "![max stretching ratio](compare/max_stretch_ratio.png)", ""]
     failed = [r for r in rows if r.get("error")]
-    if failed:
-        lines += ["", "Failed episodes:", ""]
-        lines += [f"- `{r['task']}` `{r['controller']}` seed {r['seed']}: {r['error']}" for r in failed]
+    lines += [f"- failed: `{r['task']}` `{r['controller']}` seed {r['seed']}: {r['error']}" for r in failed]
     return lines + [""]
 
 
-def _cell(mean: dict, task: str, controller: str, metric: str, fmt: str) -> str:
-    row = mean.get((task, controller))
-    return "n/a" if row is None else format(row[metric], fmt)
+PAPER_NOTES = {
+    "stretching": "Paper: the benchmark's gamma keeps growing past gamma_s (rope 1.1, cloth 1.1667; the cloth "
+                  "tears after about 2 s) while the new controller's (s_s = 0.4) stays near it; on the cloth "
+                  "s_s = 0.4, 0.6 and 0.8 all level off before a tear.",
+    "task_performance": "Paper: both controllers reach about the same configurations (the zig path stops in "
+                        "a local minimum, the two cylinders get covered).",
+    "bench_controllers": "Paper (i7-8700K): benchmark 5.5, 5.4, 15.3, 3.7 ms per call; new method 34.2, 83.4, "
+                         "236.3, 100.8 ms (34-236 ms) with 50.7, 143.5, 83.8, 63.3 model evaluations per call.",
+}
+PAPER_PARTS = (  # (section title, function and table names in dirigid_suite.paper_experiments)
+    ("Stretching avoidance (paper Fig. 7)", "stretching", "stretching_table"),
+    ("Task performance (paper Fig. 8 and 9)", "task_performance", "task_performance_table"),
+    ("Computation time per controller call (paper Table I, Table II evaluations)", "bench_controllers",
+     "bench_table"),
+)
+
+
+def _paper_sections(out: pathlib.Path, quick: bool, seed: int, log) -> tuple[list[str], list[str]]:
+    """Fig. 7-9 and Table I through ``dirigid_suite.paper_experiments``: report lines and failures."""
+    from dirigid_suite import paper_experiments
+
+    lines, failed = [], []
+    for title, name, table in PAPER_PARTS:
+        log(f"{name} ({'quick' if quick else 'full'})")
+        try:
+            data = getattr(paper_experiments, name)(out / name, quick=quick, seed=seed)
+            text = getattr(paper_experiments, table)(data)
+        except Exception as exc:  # the report says what failed instead of losing the other parts
+            failed.append(f"{title} failed: {type(exc).__name__}: {exc}")
+            traceback.print_exc(file=sys.stderr)
+            continue
+        figures = [f"![{p.stem}]({name}/{p.name})" for p in sorted((out / name).glob("*.png"))]
+        lines += [f"## {title}", "", PAPER_NOTES[name], "", f"Measured (`{name}/{name}.json` has every number):",
+                  "", "```", text, "```", "", *figures, ""]
+    return lines, failed
+
+
+def _importable(module: str) -> bool:
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return False
+    return True
 
 
 def reproduce(out="reproduce", quick: bool = False, steps: int | None = None, workers: int = 1, seed: int = 0,
@@ -456,10 +435,12 @@ def reproduce(out="reproduce", quick: bool = False, steps: int | None = None, wo
               log: Callable[[str], None] | None = None) -> tuple[pathlib.Path, list[str]]:
     """Run the paper's experiments available here and write ``out/REPORT.md``.
 
-    In order: model accuracy (``dirigid_suite.model_error``, if importable) and the controller
-    comparison (``benchmark`` against ``dirigid`` / ``dirigid_pgd``, if registered). ``quick`` caps the
-    controller episodes at ``QUICK_STEPS`` steps; ``steps`` caps every episode (both parts);
-    ``tasks`` restricts both parts to those task ids.
+    In order: model accuracy (``dirigid_suite.model_error``, if importable; full length unless
+    ``steps`` caps it, it takes seconds), then the controller experiments: the functions of
+    ``dirigid_suite.paper_experiments`` (Fig. 7-9, Table I) if importable and ``tasks`` is not given,
+    else a :func:`compare` of ``benchmark`` against ``dirigid`` / ``dirigid_pgd`` (if registered) on
+    the control tasks. ``quick`` (or ``steps``) runs the controller experiments on a few steps:
+    ``paper_experiments``' quick mode, or ``steps`` / ``QUICK_STEPS`` steps per compared episode.
 
     Returns:
         The report's path and the list of parts that failed (empty when all ran or were skipped).
@@ -475,23 +456,27 @@ def reproduce(out="reproduce", quick: bool = False, steps: int | None = None, wo
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     body, skipped, failed = [], [], []
-    try:
-        import dirigid_suite.model_error  # noqa: F401
-    except ImportError as exc:
-        skipped.append(f"Model accuracy (Fig. 4, 5): `dirigid_suite.model_error` is not available ({exc}).")
-    else:
+    if not _importable("dirigid_suite.model_error"):
+        skipped.append("Model accuracy (Fig. 4, 5): `dirigid_suite.model_error` is not available.")
+    elif model_tasks:
         try:
-            if model_tasks:
-                body += _model_accuracy(out, model_tasks, steps, seed, log)
+            body += _model_accuracy(out, model_tasks, steps, seed, log)
         except Exception as exc:  # the report says what failed instead of losing the other parts
             failed.append(f"Model accuracy (Fig. 4, 5) failed: {type(exc).__name__}: {exc}")
             traceback.print_exc(file=sys.stderr)
     ctrls = [c for c in REPRODUCE_CONTROLLERS if c in controllers.available()]
-    if control_tasks and "benchmark" in ctrls and len(ctrls) > 1:
+    shortened = quick or steps is not None
+    if tasks is None and _importable("dirigid_suite.paper_experiments"):
+        lines, fails = _paper_sections(out, shortened, seed, log)
+        body, failed = body + lines, failed + fails
+    elif control_tasks and "benchmark" in ctrls and len(ctrls) > 1:
+        why = "`--tasks` was given" if tasks is not None else "`dirigid_suite.paper_experiments` is not available"
+        skipped.append(f"The paper's controller experiments ran as a plain comparison ({why}): no runs past a "
+                       "tear, no s_s or step-bound variants, timing on each controller's own states.")
         ctrl_steps = steps if steps is not None else (QUICK_STEPS if quick else None)
         rows = compare(ctrls, control_tasks, [seed], steps=ctrl_steps, workers=workers,
                        out=out / "compare", log=log)
-        body += _controller_sections(rows, ctrls, out, seed, ctrl_steps)
+        body += _controller_sections(rows, ctrls, ctrl_steps)
         if any(r.get("error") for r in rows):
             failed.append("Some controller episodes failed (listed above).")
         missing = [c for c in REPRODUCE_CONTROLLERS if c not in ctrls]
@@ -504,15 +489,15 @@ def reproduce(out="reproduce", quick: bool = False, steps: int | None = None, wo
                    "not reproducible in simulation here.")
     if tasks is not None:
         skipped.append(f"Tasks left out (`--tasks`): {', '.join(t for t in task_ids() if t not in tasks)}.")
-    if quick or steps is not None:
-        skipped.append("Shortened run (`--quick` / `--steps`): controller episodes stop early, so the "
-                       "stretching and task-error numbers are not comparable with the paper's"
+    if shortened:
+        skipped.append("Shortened run (`--quick` / `--steps`): the controller experiments run a few steps "
+                       "(timings on a few states), so their numbers are not comparable with the paper's"
                        + (", and the model-accuracy runs miss later phases." if steps is not None else "."))
     import mujoco
 
     head = ["# dirigid: reproduction of Ruan, McConachie and Berenson (IROS 2018)", "",
             f"Written by `dirigid reproduce` in {time.perf_counter() - started:.0f} s: "
-            f"{'quick' if quick else 'full'} run, seed {seed}, {workers} worker(s); "
+            f"{'quick' if shortened else 'full'} run, seed {seed}; "
             f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
             f"MuJoCo {mujoco.__version__}. Times depend on the machine (the paper: i7-8700K 3.7 GHz).", ""]
     tail = ["## Skipped or not comparable", ""] + [f"- {s}" for s in skipped]

@@ -109,18 +109,43 @@ def test_reproduce_writes_a_report_beside_the_paper(tmp_path, capsys):
                  "--tasks", "rope.pull_turn,rope.wrapping_cylinder"])
     assert code == 0
     report = (out / "REPORT.md").read_text()
-    assert "Table I" in report and "34.2" in report and "236.3" in report  # the paper's numbers
-    assert "`rope.wrapping_cylinder` | 5.5 |" in report
-    if "benchmark" in experiments.REPRODUCE_CONTROLLERS:
-        rows = experiments.read_results(out / "compare" / "results.csv")
-        assert {r["task"] for r in rows} == {"rope.wrapping_cylinder"}
     assert "Model accuracy" in report and "`rope.pull_turn` | pull | 3 |" in report
-    assert "Skipped" in report and "cloth.pull_turn" in report  # the tasks left out are named
     assert (out / "model_accuracy_rope.png").exists()
+    # With --tasks the controller part is a plain comparison, set beside Table I (5.5 / 34.2 ms).
+    assert "Table I" in report and "| `rope.wrapping_cylinder` | benchmark | 3 |" in report
+    assert "| 5.5 |" in report and "| 34.2 |" in report
+    rows = experiments.read_results(out / "compare" / "results.csv")
+    assert {r["task"] for r in rows} == {"rope.wrapping_cylinder"}
+    assert "Skipped" in report and "cloth.pull_turn" in report  # the tasks left out are named
+
+
+def test_reproduce_runs_the_paper_experiment_functions(tmp_path, monkeypatch):
+    paper = pytest.importorskip("dirigid_suite.paper_experiments")
+    calls = []
+
+    def fake(name):
+        def run(out_dir, quick=False, seed=0):
+            calls.append((name, quick, seed))
+            return {"experiment": name}
+        return run
+
+    for _, name, table in experiments.PAPER_PARTS:
+        monkeypatch.setattr(paper, name, fake(name))
+        monkeypatch.setattr(paper, table, lambda data: f"table of {data['experiment']}")
+    monkeypatch.setitem(sys.modules, "dirigid_suite.model_error", None)  # not the point here
+    report, failed = experiments.reproduce(tmp_path, quick=True, seed=3, log=lambda m: None)
+    text = report.read_text()
+    assert not failed
+    assert [c[0] for c in calls] == ["stretching", "task_performance", "bench_controllers"]
+    assert all(quick and seed == 3 for _, quick, seed in calls)
+    for _, name, _ in experiments.PAPER_PARTS:
+        assert f"table of {name}" in text
+    assert "34-236 ms" in text and "Fig. 7" in text
 
 
 def test_reproduce_says_what_it_skipped(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "dirigid_suite.model_error", None)  # import fails
+    monkeypatch.setitem(sys.modules, "dirigid_suite.paper_experiments", None)
     monkeypatch.setattr(experiments, "REPRODUCE_CONTROLLERS", ("benchmark", "not_registered"))
     report, failed = experiments.reproduce(tmp_path, quick=True, log=lambda m: None)
     text = report.read_text()
