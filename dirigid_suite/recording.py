@@ -8,7 +8,8 @@ Entity tree (world frame, z up, metres):
 - per step: ``object/points``, ``object/edges``, ``grippers/<g>`` (pose), ``command`` (translation
   part of the command), ``desired/delta``, ``predicted/delta`` (from the controller's optional
   ``last_debug``), ``constraints/cones``, ``constraints/collision_normals``, and ``metrics/<name>``
-  time series (design §7).
+  time series (design §7); in arm mode also ``arms/<g>/link_points`` (each link's point nearest an
+  obstacle) and the metrics ``min_link_obstacle_distance/<g>`` and ``tracking_error/<g>``.
 
 Displacement arrows are drawn ``ARROW_SCALE`` times their length (they are millimetres per step).
 Timelines: ``step`` (sequence) and ``sim_time`` (duration, ``step * dt``); no wall-clock timeline, and
@@ -122,11 +123,13 @@ def default_blueprint(gripper_names) -> rrb.Blueprint:
         rrb.TimeSeriesView(name="errors", origin="/metrics",
                            contents=["/metrics/task_error", "/metrics/control_error", "/metrics/model_error"]),
         rrb.TimeSeriesView(name="obstacles", origin="/metrics",
-                           contents=["/metrics/max_penetration", "/metrics/min_obstacle_distance/**"]),
+                           contents=["/metrics/max_penetration", "/metrics/min_obstacle_distance/**",
+                                     "/metrics/min_link_obstacle_distance/**"]),
         rrb.TimeSeriesView(name="controller", origin="/metrics",
                            contents=["/metrics/solve_time_s", "/metrics/model_evals", "/metrics/iterations",
                                      "/metrics/active_constraints", "/metrics/failures"]),
         rrb.TimeSeriesView(name="flags", origin="/metrics", contents=["/metrics/torn", "/metrics/unstable"]),
+        rrb.TimeSeriesView(name="arm tracking", origin="/metrics", contents=["/metrics/tracking_error/**"]),
         rrb.TextDocumentView(name="config", origin="/config"),
     )
     return rrb.Blueprint(
@@ -420,6 +423,12 @@ class Recorder:
             batch.metric(name, obs[name])
         for g, name in enumerate(self._grippers):
             batch.metric(f"min_obstacle_distance/{name}", obs["gripper_obstacle_distance"][g])
+        if "link_obstacle_distance" in obs:  # arm mode: per-arm link clearance and tracking
+            for g, name in enumerate(self._grippers):
+                batch.metric(f"min_link_obstacle_distance/{name}", np.min(obs["link_obstacle_distance"][g]))
+                batch.metric(f"tracking_error/{name}", obs["tracking_error"][g])
+                batch.add(f"arms/{name}/link_points", rr.Points3D,
+                          positions=np.asarray(obs["link_obstacle_point"][g], dtype=float))
         if action is not None:
             self._log_control(obs, np.asarray(action, dtype=float), controller, before)
         if batch.due():

@@ -253,3 +253,17 @@ def test_importing_the_package_does_not_import_rerun():
         "assert 'rerun' not in sys.modules, 'rerun imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_arm_mode_records_link_clearance_and_tracking(tmp_path):
+    try:
+        env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0, "gripper": "iiwa"})
+    except (NotImplementedError, ModuleNotFoundError) as exc:
+        pytest.skip(f"arm mode not available: {exc}")
+    path = tmp_path / "arm.rrd"
+    run_episode(env, controllers.make("scripted"), steps=3, rrd_path=str(path))
+    data = recording.read_recording(path)
+    name = env.task.scene.spec.grippers[0].name
+    assert set(data[f"/metrics/min_link_obstacle_distance/{name}"]["Scalars:scalars"]) == {0, 1, 2, 3}
+    assert set(data[f"/metrics/tracking_error/{name}"]["Scalars:scalars"]) == {0, 1, 2, 3}
+    assert set(data[f"/arms/{name}/link_points"]["Points3D:positions"]) == {0, 1, 2, 3}
