@@ -59,6 +59,8 @@ class ConstraintSet:
         collision_normal: (G, 3) unit normals ``n_g``; collision_rhs: (G,) ``b_g`` in ``n_g . dx_g >= b_g``.
         cones: the active stretching cones (empty when ``gamma <= gamma_s``).
         stretching_active: whether ``gamma > gamma_s``.
+        link_rows, link_rhs: (R, 6G), (R,) the arm links' collision rows ``A dq >= b`` (arm mode;
+            empty with floating grippers).
     """
 
     num_grippers: int
@@ -67,12 +69,26 @@ class ConstraintSet:
     collision_rhs: np.ndarray
     cones: tuple[Cone, ...]
     stretching_active: bool
+    link_rows: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
+    link_rhs: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+
+    def linear_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every linear row ``A dq >= b``: the gripper collision rows, then the link rows."""
+        n = 6 * self.num_grippers
+        a = np.zeros((self.num_grippers, n))
+        for g in range(self.num_grippers):
+            a[g, 6 * g : 6 * g + 3] = self.collision_normal[g]
+        if len(self.link_rhs):
+            return np.vstack([a, self.link_rows]), np.concatenate([self.collision_rhs, self.link_rhs])
+        return a, self.collision_rhs.copy()
 
     def violation(self, dq: np.ndarray) -> np.ndarray:
         """(G*(2) + cones,) non-negative violations of every exact constraint (0 = satisfied)."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
         step = np.maximum(np.linalg.norm(c, axis=1) - self.d_max, 0.0)
         coll = np.maximum(self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3]), 0.0)
+        if len(self.link_rhs):
+            coll = np.concatenate([coll, np.maximum(self.link_rhs - self.link_rows @ c.ravel(), 0.0)])
         cone = []
         for k in self.cones:
             v = k.motion_map @ c[k.gripper]
@@ -88,6 +104,9 @@ class ConstraintSet:
         names = [f"step{g}" for g in range(self.num_grippers) if np.linalg.norm(c[g]) >= self.d_max - tol]
         slack = np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs
         names += [f"collision{g}" for g in range(self.num_grippers) if slack[g] <= tol]
+        if len(self.link_rhs):
+            link_slack = self.link_rows @ c.ravel() - self.link_rhs
+            names += [f"link{r}" for r in np.flatnonzero(link_slack <= tol)]
         for k in self.cones:
             v = k.motion_map @ c[k.gripper]
             if k.axis @ v - k.cos_half * np.linalg.norm(v) <= tol:
@@ -105,12 +124,8 @@ class ConstraintSet:
         in it (``inner``: every dq it admits satisfies the exact cone) or circumscribed about it
         (it admits every dq the cone admits). The step bound is not included.
         """
-        rows, rhs = [], []
-        for g in range(self.num_grippers):
-            row = np.zeros(6 * self.num_grippers)
-            row[6 * g : 6 * g + 3] = self.collision_normal[g]
-            rows.append(row)
-            rhs.append(self.collision_rhs[g])
+        a_lin, b_lin = self.linear_rows()
+        rows, rhs = list(a_lin), list(b_lin)
         for k in self.cones:
             faces = inscribed_pyramid(k.axis, k.cos_half, sides) if inner else \
                 circumscribed_pyramid(k.axis, k.cos_half, sides)
@@ -203,4 +218,26 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
                 continue
             motion = point_motion_map(points[i_g] - pos[g])
             cones.append(Cone(g, k, i_g, points[i_g].copy(), t / norm, motion, s_s))
-    return ConstraintSet(scene.num_grippers, d_max, normal, rhs, tuple(cones), active)
+    link_rows, link_rhs = _link_rows(observation, scene.num_grippers, l_c)
+    return ConstraintSet(scene.num_grippers, d_max, normal, rhs, tuple(cones), active, link_rows, link_rhs)
+
+
+def _link_rows(observation: dict, num_g: int, l_c: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arm mode: one collision row per arm link, ``n . (J dq_g) >= min(l_c - l, 0)``.
+
+    ``J`` (3, 6) maps gripper ``g``'s command to the motion of the link's point nearest its obstacle
+    (through the arm's inverse kinematics). A link already closer than ``l_c`` may not approach
+    further (it is not asked to back off, which the step bound might not allow); dq = 0 is always
+    feasible for these rows.
+    """
+    if "link_obstacle_distance" not in observation:
+        return np.zeros((0, 6 * num_g)), np.zeros(0)
+    dist = np.asarray(observation["link_obstacle_distance"], float)  # (G, L)
+    normal = np.asarray(observation["link_obstacle_normal"], float)  # (G, L, 3)
+    jac = np.asarray(observation["link_command_jacobian"], float)  # (G, L, 3, 6)
+    num_l = dist.shape[1]
+    rows = np.zeros((num_g * num_l, 6 * num_g))
+    for g in range(num_g):
+        rows[g * num_l : (g + 1) * num_l, 6 * g : 6 * g + 6] = np.einsum("lk,lkj->lj", normal[g], jac[g])
+    rhs = np.minimum(l_c - dist, 0.0).ravel()
+    return rows, rhs

@@ -6,8 +6,11 @@ and re-solved each step with new parameters and a warm start; derivatives are ex
 
 Obstacle projection (Eq. 9) enters the NLP through each point's nearest obstacle surface taken as a
 plane (distance ``l_i``, normal ``n_i``): projecting onto a plane is ``dp + max(0, -dp.n - l) n``,
-exact for the table and first order for curved obstacles over one step. The cone ``u.v >= s|v|`` is
-written with a smoothed norm (see ``_CONE_EPS``). The returned command is checked
+exact for the table and first order for curved obstacles over one step. Each stretching cone enters
+as the pyramid inscribed in it (``cone_sides`` faces, linear rows like the collision rows): every
+command it admits satisfies the exact cone, and SQP converges in a few iterations, where a smoothed
+second-order cone made it zigzag along the cone's intersection with the step-bound ball for tens of
+iterations. The returned command is checked
 against the exact constraints and scored with the NumPy model; if the solver fails, the best
 feasible candidate (warm start, no motion) is sent and the failure counted.
 """
@@ -30,7 +33,6 @@ from controllers.projection import feasible_set, project
 from controllers.registry import register
 
 _FAR = 1e3  # [m] plane distance of points too far from any obstacle to reach it in one step
-_CONE_EPS = 1e-4  # smoothing of |v| in the cone row, in units of d_max
 
 
 # Per-point parameters, in the order of the rows of the (m, P) parameter matrix of the mapped
@@ -40,10 +42,10 @@ def _point_rows(num_g: int) -> int:
     return 9 * num_g + 8
 
 
-# Scene-level parameters: collision normal (3) and bound per gripper; per cone pair its axis (3),
-# lever (3) and on/off; the cone cosine, the step bound, the objective scale.
-def _global_size(num_g: int, num_pairs: int) -> int:
-    return 4 * num_g + 7 * num_pairs + 3
+# Scene-level parameters: the linear rows A (R, 6G) row-major (collision, links, cone pyramids)
+# and their bounds b (R); the step bound and the objective scale.
+def _global_size(num_g: int, num_rows: int) -> int:
+    return num_rows * (6 * num_g + 1) + 2
 
 
 def _soft_plus(x, eps):
@@ -74,48 +76,50 @@ def _point_objective(num_g: int) -> ca.Function:
     return ca.Function("point_objective", [x, d_max, q], [weight * ca.dot(err, err)])
 
 
-@functools.lru_cache(maxsize=16)
-def _build_solver(num_p: int, num_g: int, cone_pairs: tuple, solver: str, max_iter: int, tol: float):
-    """The NLP over ``num_p`` point slots and ``num_g`` grippers; variables are ``dq / d_max``.
+def build_nlp(num_p: int, num_g: int, num_rows: int) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The NLP ``{x, p, f, g}`` over ``num_p`` point slots and ``num_g`` grippers with its bounds.
+
+    Variables are ``dq / d_max``.
 
     One symbolic expression (SX: CasADi's fastest evaluation for small dense problems) of the
     per-point objective summed over the slots.
     """
-    n_pairs = len(cone_pairs)
     x = ca.SX.sym("x", 6 * num_g)
     q = ca.SX.sym("q", _point_rows(num_g), num_p)
-    s = ca.SX.sym("s", _global_size(num_g, n_pairs))
-    coll_n = ca.reshape(s[: 3 * num_g], 3, num_g)
-    coll_b = s[3 * num_g : 4 * num_g]
-    o = 4 * num_g
-    cone_axis = ca.reshape(s[o : o + 3 * n_pairs], 3, n_pairs)
-    cone_lever = ca.reshape(s[o + 3 * n_pairs : o + 6 * n_pairs], 3, n_pairs)
-    cone_on = s[o + 6 * n_pairs : o + 7 * n_pairs]
-    cos_half, d_max, f_scale = s[o + 7 * n_pairs], s[o + 7 * n_pairs + 1], s[o + 7 * n_pairs + 2]
+    s = ca.SX.sym("s", _global_size(num_g, num_rows))
+    n_x = 6 * num_g
+    rows_a = ca.reshape(s[: num_rows * n_x], n_x, num_rows).T  # row-major packing
+    rows_b = s[num_rows * n_x : num_rows * (n_x + 1)]
+    d_max, f_scale = s[num_rows * (n_x + 1)], s[num_rows * (n_x + 1) + 1]
 
     point_f = _point_objective(num_g)
     f = sum(point_f(x, d_max, q[:, k]) for k in range(num_p)) / f_scale
 
     rows = [ca.dot(x[6 * g : 6 * g + 6], x[6 * g : 6 * g + 6]) - 1.0 for g in range(num_g)]  # <= 0
-    rows += [(ca.dot(coll_n[:, g], d_max * x[6 * g : 6 * g + 3]) - coll_b[g]) / d_max for g in range(num_g)]
-    for j, (g, _k) in enumerate(cone_pairs):
-        vel = x[6 * g : 6 * g + 3] + ca.cross(x[6 * g + 3 : 6 * g + 6], cone_lever[:, j])
-        # u.v >= s sqrt(|v|^2 + eps^2) - s eps: smooth, v = 0 feasible, and looser than the exact
-        # cone by at most s*eps (the answer is checked, and repaired if needed, against the exact one).
-        uv = ca.dot(cone_axis[:, j], vel)
-        rows.append(cone_on[j] * (uv - cos_half * ca.sqrt(ca.dot(vel, vel) + _CONE_EPS**2) + cos_half * _CONE_EPS))
-    lbg = np.concatenate([-np.inf * np.ones(num_g), np.zeros(num_g + n_pairs)])
-    ubg = np.concatenate([np.zeros(num_g), np.inf * np.ones(num_g + n_pairs)])
+    rows += [(ca.dot(rows_a[r, :].T, d_max * x) - rows_b[r]) / d_max for r in range(num_rows)]
+    lbg = np.concatenate([-np.inf * np.ones(num_g), np.zeros(num_rows)])
+    ubg = np.concatenate([np.zeros(num_g), np.inf * np.ones(num_rows)])
     nlp = {"x": x, "p": ca.vertcat(ca.vec(q), s), "f": f, "g": ca.vertcat(*rows)}
+    return nlp, lbg, ubg
+
+
+def solver_options(solver: str, max_iter: int, tol: float, verbose: bool = False) -> dict:
+    """CasADi options of the NLP plugin ``solver``."""
     if solver == "ipopt":
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": max_iter,
-                "ipopt.tol": tol, "ipopt.warm_start_init_point": "yes", "ipopt.mu_strategy": "adaptive"}
-    else:
-        opts = {"print_time": False, "print_header": False, "print_iteration": False, "print_status": False,
-                "max_iter": max_iter, "tol_pr": tol, "tol_du": tol, "qpsol": "qrqp",
-                "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
-                "convexify_strategy": "regularize", "error_on_fail": False}
-    return ca.nlpsol("dirigid", solver, nlp, opts), lbg, ubg
+        return {"ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": max_iter, "ipopt.tol": tol, "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_strategy": "adaptive"}
+    return {"print_time": False, "print_header": verbose, "print_iteration": verbose, "print_status": verbose,
+            "max_iter": max_iter, "tol_pr": 1e-8, "tol_du": tol, "qpsol": "qrqp",
+            "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
+            "convexify_strategy": "regularize", "error_on_fail": False}
+
+
+@functools.lru_cache(maxsize=16)
+def _build_solver(num_p: int, num_g: int, num_rows: int, solver: str, max_iter: int, tol: float):
+    """The solver for :func:`build_nlp`, built once per size in a process."""
+    nlp, lbg, ubg = build_nlp(num_p, num_g, num_rows)
+    return ca.nlpsol("dirigid", solver, nlp, solver_options(solver, max_iter, tol)), lbg, ubg
 
 
 @register("dirigid")
@@ -125,15 +129,22 @@ class DirigidController(Controller):
     @dataclasses.dataclass(frozen=True)
     class Config(DirigidParams):
         """Attributes (beyond :class:`DirigidParams`):
-            solver: CasADi NLP plugin, ``"sqpmethod"`` (SQP with CasADi's QP solver) or ``"ipopt"``.
-            max_iter: solver iterations per call; tol: solver tolerance.
+            solver: CasADi NLP plugin, ``"ipopt"`` (interior point: robust when many pyramid faces meet
+                at the cone's apex) or ``"sqpmethod"`` (SQP with CasADi's active-set QP solver, which
+                stalls on that degeneracy more often).
+            max_iter: solver iterations per call; tol: tolerance on stationarity (the objective is
+                scaled to 1 at no motion; primal feasibility is held to 1e-8 and then checked
+                exactly).
             plane_range: points nearer than ``plane_range * d_max`` to an obstacle get its plane.
+            cone_sides: faces of the pyramid inscribed in each stretching cone (16: its half-angle's
+                tangent is cut by at most 2%).
         """
 
-        solver: str = "sqpmethod"
+        solver: str = "ipopt"
         max_iter: int = 30
-        tol: float = 1e-6
+        tol: float = 1e-4
         plane_range: float = 3.0
+        cone_sides: int = 16
 
         def __post_init__(self) -> None:
             if self.solver not in ("sqpmethod", "ipopt"):
@@ -144,8 +155,7 @@ class DirigidController(Controller):
         cfg = self.config
         self.model = DirectionalRigidity(k_g=cfg.k_g, k_D=cfg.k_D, k_r=cfg.k_r)
         g = scene.num_grippers
-        self._pairs = tuple((a, b) for a in range(g) for b in range(g) if a != b)
-        self._build = functools.partial(_build_solver, num_g=g, cone_pairs=self._pairs, solver=cfg.solver,
+        self._build = functools.partial(_build_solver, num_g=g, solver=cfg.solver,
                                         max_iter=cfg.max_iter, tol=cfg.tol)
         self._previous = np.zeros(scene.action_size)
         self._lam_g = None
@@ -174,20 +184,11 @@ class DirigidController(Controller):
         slots = min(num_p, max(8, 1 << int(np.ceil(np.log2(max(len(active), 1))))))
         q_slots = np.zeros((slots, q.shape[1]))
         q_slots[: len(active)] = q[active]
-        n_pairs = len(self._pairs)
-        cone_axis, cone_lever, cone_on = np.zeros((n_pairs, 3)), np.zeros((n_pairs, 3)), np.zeros(n_pairs)
-        for cone in cons.cones:
-            j = self._pairs.index((cone.gripper, cone.other))
-            cone_axis[j] = cone.axis
-            cone_lever[j] = cone.origin - observation["gripper_pos"][cone.gripper]
-            cone_on[j] = 1.0
         f_scale = max(float(np.dot(problem.weight, np.einsum("pk,pk->p", problem.delta, problem.delta))), 1e-12)
-        scene_part = np.concatenate([
-            cons.collision_normal.ravel(), cons.collision_rhs, cone_axis.ravel(), cone_lever.ravel(), cone_on,
-            [cons.cones[0].cos_half if cons.cones else self.config.s_s, cons.d_max, f_scale],
-        ])
+        rows_a, rows_b = cons.polyhedral(self.config.cone_sides)
+        scene_part = np.concatenate([rows_a.ravel(), rows_b, [cons.d_max, f_scale]])
         # q is (slots, m) here; the NLP's (m, slots) matrix is vectorised column-major: row by row.
-        return slots, np.concatenate([q_slots.ravel(), scene_part])
+        return slots, len(rows_b), np.concatenate([q_slots.ravel(), scene_part])
 
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
@@ -195,17 +196,19 @@ class DirigidController(Controller):
         problem = Problem(self.scene, observation, self.model)
         full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s)
         cons, warm, status = feasible_set(self._previous, full)
-        slots, params = self._parameters(problem, cons, observation)
-        solver, lbg, ubg = self._build(slots)
+        slots, num_rows, params = self._parameters(problem, cons, observation)
+        solver, lbg, ubg = self._build(slots, num_rows=num_rows)
         args = {"x0": warm / cons.d_max, "p": params, "lbg": lbg, "ubg": ubg}
-        if self._lam_g is not None:
+        if self._lam_g is not None and len(self._lam_g) == len(lbg):  # same rows as last step
             args["lam_g0"] = self._lam_g
         iters, nlp_evals = 0, 0
         try:
             sol = solver(**args)
             stats = solver.stats()
             iters = int(stats.get("iter_count", 0))
-            nlp_evals = int(stats.get("n_call_nlp_f", 0)) + int(stats.get("n_call_nlp_grad_f", 0))
+            # Objective evaluations, with or without derivatives (names differ between plugins).
+            nlp_evals = sum(int(v) for k, v in stats.items() if k.startswith("n_call_nlp_") and
+                            any(t in k for t in ("_f", "fg", "hess")))
             x = np.asarray(sol["x"], float).ravel() * cons.d_max
             self._lam_g = np.asarray(sol["lam_g"], float).ravel()
             if not stats.get("success", False):
