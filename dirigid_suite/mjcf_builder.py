@@ -97,7 +97,7 @@ def _flexcomp(obj: ObjectSpec, mat: Material) -> ET.Element:
         elastic.set("elastic2d", "both")
     ET.SubElement(
         flex, "contact", condim="3", friction=f"{mat.friction:.10g} 0.005 0.0001",
-        selfcollide=mat.selfcollide, solref="0.004 1", solimp="0.95 0.99 0.001",
+        selfcollide=mat.selfcollide, solref="0.004 1", solimp="0.9 0.95 0.001",
     )
     return flex
 

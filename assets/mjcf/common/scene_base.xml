@@ -25,11 +25,13 @@
     <material name="cloth" rgba="0.2 0.5 0.8 1"/>
   </asset>
   <default>
-    <!-- Obstacles are static geoms. The contact is stiff (solimp near 1) so that a
-         taut object is held at the surface instead of sinking into it. -->
+    <!-- Obstacles are static geoms. MuJoCo's default impedance (solimp 0.9 0.95): with a harder
+         one (0.95 0.99) a rope pulled taut around a cylinder sank 8 mm into it and rang, its edge
+         strain jumping by up to 7% per step with the grippers still; with this one it rests on
+         the surface and holds its strain. -->
     <default class="obstacle">
       <geom material="obstacle" condim="3" friction="0.5 0.005 0.0001" solref="0.004 1"
-            solimp="0.95 0.99 0.001" group="0"/>
+            solimp="0.9 0.95 0.001" group="0"/>
       <default class="table">
         <geom material="table"/>
       </default>
