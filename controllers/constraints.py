@@ -137,16 +137,22 @@ class ConstraintSet:
         return np.array(rows), np.array(rhs)
 
 
-def inscribed_pyramid(axis: np.ndarray, cos_half: float, sides: int) -> np.ndarray:
-    """(sides, 3) inward face normals ``f`` of the pyramid inscribed in the cone ``{v: axis.v >=
-    cos_half |v|}``: ``f . v >= 0`` for all faces implies ``v`` is in the cone."""
+def _generators(axis: np.ndarray, cos_half: float, sides: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Unit axis ``u``, ``sides`` unit directions ``w`` (sides, 3) around it, and ``sin`` of the
+    half-angle: the cone's generators are ``cos_half u + sin_half w``."""
     u = axis / np.linalg.norm(axis)
     a = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
     a /= np.linalg.norm(a)
     b = np.cross(u, a)
-    sin_half = np.sqrt(max(1.0 - cos_half**2, 0.0))
     ang = 2 * np.pi * np.arange(sides) / sides
-    edges = cos_half * u + sin_half * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
+    return u, np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b, float(np.sqrt(max(1.0 - cos_half**2, 0.0)))
+
+
+def inscribed_pyramid(axis: np.ndarray, cos_half: float, sides: int) -> np.ndarray:
+    """(sides, 3) inward face normals ``f`` of the pyramid inscribed in the cone ``{v: axis.v >=
+    cos_half |v|}``: ``f . v >= 0`` for all faces implies ``v`` is in the cone."""
+    u, w, sin_half = _generators(axis, cos_half, sides)
+    edges = cos_half * u + sin_half * w
     faces = np.cross(edges, np.roll(edges, -1, axis=0))  # edge j x edge j+1 points inward
     return faces / np.linalg.norm(faces, axis=1, keepdims=True)
 
@@ -154,13 +160,7 @@ def inscribed_pyramid(axis: np.ndarray, cos_half: float, sides: int) -> np.ndarr
 def circumscribed_pyramid(axis: np.ndarray, cos_half: float, sides: int) -> np.ndarray:
     """(sides, 3) inward normals of the pyramid circumscribed about the cone: its faces are the
     cone's tangent planes along ``sides`` generators, so every ``v`` of the cone has ``f . v >= 0``."""
-    u = axis / np.linalg.norm(axis)
-    a = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(u, a)
-    sin_half = np.sqrt(max(1.0 - cos_half**2, 0.0))
-    ang = 2 * np.pi * np.arange(sides) / sides
-    w = np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b
+    u, w, sin_half = _generators(axis, cos_half, sides)
     return sin_half * u - cos_half * w
 
 
