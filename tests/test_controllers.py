@@ -163,3 +163,27 @@ def test_scripted_replays_the_script():
     for _ in range(3):
         assert ctrl.phase == first.label
         np.testing.assert_array_equal(ctrl(ts.observation), first.dq)
+
+
+def test_arm_mode_adds_a_collision_row_per_link_and_commands_keep_them():
+    env = dirigid_suite.load("rope", "wrapping_cylinder", task_kwargs={"random": 0, "gripper": "iiwa"})
+    scene = env.task.scene
+    for name in ("dirigid", "dirigid_pgd"):
+        ctrl = controllers.make(name)
+        ts = env.reset()
+        ctrl.reset(scene)
+        for _ in range(4):
+            obs = ts.observation
+            dq = ctrl(obs)
+            cons = build_constraints(scene, obs, L_C, S_S)
+            num_links = obs["link_obstacle_distance"].shape[1]
+            assert cons.link_rows.shape == (scene.num_grippers * num_links, 6 * scene.num_grippers)
+            if "cones relaxed" in ctrl.last_info.status:
+                cons = cons.without_cones()
+            assert cons.violation(dq).max() <= 1e-6, name
+            # The same rows, written directly from the task's per-link data.
+            for g in range(scene.num_grippers):
+                motion = obs["link_command_jacobian"][g] @ dq[6 * g : 6 * g + 6]  # (L, 3)
+                approach = np.einsum("lk,lk->l", obs["link_obstacle_normal"][g], motion)
+                assert np.all(approach >= np.minimum(L_C - obs["link_obstacle_distance"][g], 0.0) - 1e-6)
+            ts = env.step(dq)
