@@ -57,7 +57,7 @@ def test_bad_arguments_are_usage_errors_naming_the_valid_choices(argv, names, ca
 def test_compare_writes_one_row_per_episode_and_plots(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", "--controllers", "zero,scripted", "--tasks", "rope.pull_turn,cloth.pull_turn",
-                 "--seeds", "0,1", "--steps", "3", "--workers", "2", "--out", str(out)]) == 0
+                 "--seeds", "0,1", "--steps", "3", "--workers", "2", "--out", str(out), "--record"]) == 0
     with open(out / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 8
@@ -70,6 +70,7 @@ def test_compare_writes_one_row_per_episode_and_plots(tmp_path, capsys):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = capsys.readouterr().out
     assert "| rope.pull_turn | scripted | 2 |" in table
+    assert len(list((out / "rrd").glob("*.rrd"))) == 8  # --record: one recording per episode
 
 
 def test_an_interrupted_compare_keeps_what_finished_and_resumes(tmp_path):
