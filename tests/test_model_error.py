@@ -108,7 +108,8 @@ def test_simulated_displacement_is_the_difference_of_point_observations():
 
 
 def test_commands_are_the_executed_clipped_ones():
-    env = _env("rope")
+    # A step bound below the script's turn (0.05 rad per step), so that the turn is clipped.
+    env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0, "d_max": 0.02})
     scene = env.task.scene
     # Two steps of pull, then into the turn, whose 0.05 rad per step exceeds d_max and is clipped.
     ctrl = SkipAhead(controllers.make("scripted"), scene.script[0].steps - 2)

@@ -73,3 +73,16 @@ def test_example_controller_registers_and_runs(example_module):
     assert np.all(moved > 1e-3) and np.all(moved <= 5 * 0.004 + 1e-6)
     assert result.metrics["task_error"][-1] < result.metrics["task_error"][0]
     assert "my_controller" not in docs.controllers_table()  # only the package's own are documented
+
+
+def test_ci_runs_the_readme_commands():
+    """The two commands a new machine needs are the ones CI runs, word for word."""
+    import pathlib
+    import re
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    blocks = re.findall(r"```bash\n(.*?)\n```", (root / "README.md").read_text(), flags=re.S)
+    install, test = blocks[0].strip(), blocks[1].strip()
+    ci = (root / ".ci" / "run").read_text()
+    assert install in ci and test in ci
+    assert install.startswith("pip install") and "--rrd" in install and test.startswith("python -m pytest")
