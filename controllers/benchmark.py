@@ -1,4 +1,4 @@
-"""``benchmark``: Berenson (IROS 2013), the paper's baseline (design §5.1, after the authors' code).
+"""``benchmark``: Berenson (IROS 2013), the paper's baseline (after the authors' code).
 
 Weighted damped least squares on the diminishing-rigidity Jacobian toward the desired motion plus a
 stretching-correction term, clipped to the step bound, with obstacle avoidance by null-space

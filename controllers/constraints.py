@@ -1,4 +1,4 @@
-"""The constraints of the paper's Eq. 1 (design §5), at one state.
+"""The constraints of the paper's Eq. 1, at one state.
 
 - step bound: ``|dq_g|_2 <= D_max`` per gripper (6-vector);
 - collision (Eq. 10, linearised): ``l_g + n_g . dx_g >= l_c`` with ``l_g`` the distance of gripper

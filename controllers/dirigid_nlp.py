@@ -1,4 +1,4 @@
-"""``dirigid``: the paper's problem (Eq. 1, design §5) as a CasADi NLP on the directional-rigidity model.
+"""``dirigid``: the paper's problem (Eq. 1) as a CasADi NLP on the directional-rigidity model.
 
 The model, the objective and the constraints are one symbolic expression in the command, with every
 per-state quantity a parameter, so the NLP is built once per scene (per point and gripper count)

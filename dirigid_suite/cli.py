@@ -1,4 +1,4 @@
-"""The ``dirigid`` command line: list, run, compare, bench, reproduce (design §10).
+"""The ``dirigid`` command line: list, run, compare, bench, reproduce.
 
 The work is done in :mod:`dirigid_suite.rollout` and :mod:`dirigid_suite.experiments`; this module
 only parses arguments and reports bad ones as usage errors naming what is valid.

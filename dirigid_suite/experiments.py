@@ -1,4 +1,4 @@
-"""Experiments behind ``dirigid compare``, ``dirigid bench`` and ``dirigid reproduce`` (design §10).
+"""Experiments behind ``dirigid compare``, ``dirigid bench`` and ``dirigid reproduce``.
 
 ``compare`` runs controllers x tasks x seeds episodes in worker processes and appends one CSV row per
 episode as it ends (an interrupted comparison keeps what finished), then plots the headline numbers.

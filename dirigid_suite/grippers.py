@@ -2,9 +2,9 @@
 
 A command is, per gripper, ``dq_g = [dx_g, dth_g]``: world-frame displacement of the gripper origin
 and world-frame rotation vector over one control step, applied as ``x <- x + dx``,
-``R <- exp([dth]x) R`` (design §3). The floating driver moves mocap bodies along the straight
-interpolation of the command over the physics substeps, so the grasp constraints see a smooth
-motion rather than one jump per control step.
+``R <- exp([dth]x) R``. The floating driver moves each gripper along the straight interpolation
+of the command over the physics substeps, prescribing its joints' position and velocity, so the
+grasp constraints see a smooth rigid motion rather than one jump per control step.
 """
 
 from __future__ import annotations

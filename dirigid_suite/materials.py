@@ -1,7 +1,7 @@
 """Material and simulation parameters of the deformable objects: the one place where they are set.
 
-Every value here was chosen once for physical plausibility and numerical robustness (see the
-simulation notes in the design document) and is never tuned per task or per controller. Changing a
+Every value here was chosen once for physical plausibility and numerical robustness (the comments
+say what was measured) and is never tuned per task or per controller. Changing a
 value changes every task that uses the material.
 """
 

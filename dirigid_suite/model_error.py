@@ -1,4 +1,4 @@
-"""Per-step accuracy of deformation models against the simulation (DESIGN §7 ``model_error``).
+"""Per-step accuracy of deformation models against the simulation (``model_error``).
 
 At every control step, from the state *before* the step, each model predicts every point's
 displacement for the command the task actually executes (the controller's action clipped to

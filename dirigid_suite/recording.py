@@ -1,4 +1,4 @@
-"""Rerun recording of one rollout (design §9): one ``.rrd`` file per episode.
+"""Rerun recording of one rollout: one ``.rrd`` file per episode.
 
 Entity tree (world frame, z up, metres):
 
@@ -8,7 +8,7 @@ Entity tree (world frame, z up, metres):
 - per step: ``object/points``, ``object/edges``, ``grippers/<g>`` (pose), ``command`` (translation
   part of the command), ``desired/delta``, ``predicted/delta`` (from the controller's optional
   ``last_debug``), ``constraints/cones``, ``constraints/collision_normals``, and ``metrics/<name>``
-  time series (design §7); in arm mode also ``arms/<g>/link_points`` (each link's point nearest an
+  time series; in arm mode also ``arms/<g>/link_points`` (each link's point nearest an
   obstacle) and the metrics ``min_link_obstacle_distance/<g>`` and ``tracking_error/<g>``.
 
 Displacement arrows are drawn ``ARROW_SCALE`` times their length (they are millimetres per step).

@@ -1,4 +1,4 @@
-"""Run a controller on an environment for one episode and collect the per-step metrics (design §7)."""
+"""Run a controller on an environment for one episode and collect the per-step metrics."""
 
 from __future__ import annotations
 

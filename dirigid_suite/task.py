@@ -81,7 +81,7 @@ class DeformableTask(base.Task):
     where none is within 1 m),
     ``link_obstacle_point`` (G, L, 3) the link's witness point, and ``link_command_jacobian``
     (G, L, 3, 6), the displacement of that point per gripper command ``[dx_g, dth_g]`` under the arm's
-    inverse kinematics. A controller's per-link collision row (design §5) is then
+    inverse kinematics. A controller's per-link collision row is then
     ``distance + normal . (J @ dq_g) >= l_c``; the witness point relative to the gripper,
     ``link_obstacle_point - gripper_pos``, gives the rigid-body version ``dx + dth x r``, exact for the
     hand and a first approximation for the links.

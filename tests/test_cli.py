@@ -1,4 +1,4 @@
-"""Tests of the ``dirigid`` command line (design §10): every subcommand on a few steps, in-process."""
+"""Tests of the ``dirigid`` command line: every subcommand on a few steps, in-process."""
 
 from __future__ import annotations
 

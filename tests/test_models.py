@@ -1,4 +1,4 @@
-"""Tests of the deformation models (DESIGN §4): directional rigidity and diminishing rigidity."""
+"""Tests of the deformation models: directional rigidity and diminishing rigidity."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of the Rerun recording (design §9): recordings are read back from the ``.rrd`` files."""
+"""Tests of the Rerun recording: recordings are read back from the ``.rrd`` files."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Runs ``rope.pull_turn`` and ``cloth.pull_turn`` with the scripted controller and scores, at every
 step, the directional-rigidity model (with obstacle projection) and the diminishing-rigidity
-benchmark against the simulated displacement (RMS over points, DESIGN §7 ``model_error``).
+benchmark against the simulated displacement (RMS over points: ``model_error``).
 
     python tools/model_accuracy.py --out results/model_accuracy [--steps N] [--seed S]
 

@@ -1,4 +1,4 @@
-"""Jacobian models of how a rope or cloth moves when the grippers move (DESIGN §4).
+"""Jacobian models of how a rope or cloth moves when the grippers move.
 
 - :class:`DirectionalRigidity`: the paper's model (Ruan, McConachie, Berenson 2018), nonlinear in
   the command, with obstacle projection.

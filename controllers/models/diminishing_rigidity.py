@@ -1,4 +1,4 @@
-"""Diminishing rigidity, the benchmark model (Berenson, IROS 2013; DESIGN §4.2).
+"""Diminishing rigidity, the benchmark model (Berenson, IROS 2013).
 
     dp_i = sum_g ( exp(-k_t rho_ig) dx_g  +  exp(-k_r rho_ig) (dth_g x r_ig) )
 
@@ -68,7 +68,7 @@ class DiminishingRigidityState(GeometryView):
 
 @dataclasses.dataclass(frozen=True)
 class DiminishingRigidity:
-    """Berenson's diminishing-rigidity model (DESIGN §4.2).
+    """Berenson's diminishing-rigidity model.
 
     Attributes:
         k_t: [1/m] decay of translational rigidity with rest geodesic distance.

@@ -1,4 +1,4 @@
-"""Directional rigidity (Ruan, McConachie, Berenson 2018, Eq. 6-9; DESIGN §4.1).
+"""Directional rigidity (Ruan, McConachie, Berenson 2018, Eq. 6-9).
 
 For point ``i`` and gripper ``g`` with command ``dq_g = [dx_g, dth_g]``::
 
@@ -228,7 +228,7 @@ class DirectionalRigidityState(GeometryView):
 
 @dataclasses.dataclass(frozen=True)
 class DirectionalRigidity:
-    """The paper's directional-rigidity model of the object's motion (DESIGN §4.1).
+    """The paper's directional-rigidity model of the object's motion.
 
     Attributes:
         k_g: [1/m] how strongly a motion that slackens the object (``dx`` against ``d``) attenuates.

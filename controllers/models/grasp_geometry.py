@@ -1,4 +1,4 @@
-"""Grasp quantities shared by the deformation models (DESIGN §4).
+"""Grasp quantities shared by the deformation models.
 
 Both models look at point ``i`` through ``c(i, g)``, the point held by gripper ``g`` that is closest
 to ``i`` in the rest shape. The quantities split in two lifetimes:
@@ -25,7 +25,7 @@ import numpy as np
 
 # rho_ig at or below this (metres) means point i is held by gripper g: it moves rigidly with it.
 RIGID_RHO = 1e-12
-# Below this length (metres) a direction is undefined (DESIGN §4.1: alpha = 1 then).
+# Below this length (metres) a direction is undefined (alpha = 1 then).
 DIRECTION_EPS = 1e-9
 
 _CACHE_SIZE = 8

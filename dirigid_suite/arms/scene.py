@@ -323,7 +323,7 @@ class LinkObstacles(NamedTuple):
 class ArmGrippers:
     """Arms with three-finger hands as the task's grippers (the interface of ``FloatingGrippers``).
 
-    Each control step the command moves the gripper-origin targets (design §3); the grasp-site targets
+    Each control step the command moves the gripper-origin targets; the grasp-site targets
     follow rigidly (module docstring), :class:`~dirigid_suite.arms.ArmTracker` turns them into joint
     references once per step, and the servo targets are interpolated linearly in joint space over the
     physics substeps (with the tracker's velocity lead), so the arms see a smooth ramp rather than one
