@@ -23,7 +23,7 @@ def _solve_qp(y: np.ndarray, a: np.ndarray, lower: np.ndarray, upper: np.ndarray
         P=sparse.eye(n, format="csc"), q=-y, A=sparse.csc_matrix(a), l=lower, u=upper,
         verbose=False, eps_abs=1e-10, eps_rel=1e-10, polishing=False, max_iter=20000,
     )
-    result = solver.solve()
+    result = solver.solve(raise_error=False)  # a failed QP is reported in the status, handled below
     status = str(getattr(result.info, "status", "")).lower()
     if "solved" not in status or "inaccurate" in status or result.x is None:
         return None
@@ -92,7 +92,7 @@ def outer_infeasible(constraints: ConstraintSet, sides: int = 16) -> bool:
     solver = osqp.OSQP(algebra="builtin")
     solver.setup(P=sparse.eye(n, format="csc"), q=np.zeros(n), A=sparse.csc_matrix(a), l=lower, u=upper,
                  verbose=False, eps_abs=1e-9, eps_rel=1e-9, max_iter=20000)
-    status = str(solver.solve().info.status).lower()
+    status = str(solver.solve(raise_error=False).info.status).lower()
     return "infeasible" in status and "dual" not in status
 
 
