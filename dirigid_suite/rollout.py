@@ -80,7 +80,7 @@ def run_episode(env, controller, steps: int | None = None, rrd_path: str | None 
     if rrd_path is not None:
         from dirigid_suite.recording import Recorder  # optional: costs nothing when off
 
-        recorder = Recorder(rrd_path, env, controller)
+        recorder = Recorder(rrd_path, env, controller, config=None if seed is None else {"seed": seed})
     history = {k: [] for k in STEP_METRICS}
     started = time.perf_counter()
     try:
