@@ -107,8 +107,13 @@ class FloatingGrippers:
         mujoco.mju_mulQuat(q_joint, _conj(self._quat0[g]), quat)  # world = body0 * joint
         data.qpos[self._ball_qpos[g]] = q_joint
         data.qvel[self._slide_dof[g]] = rate[:3]
-        # A ball joint's velocity is the angular velocity in the body frame.
-        data.qvel[self._ball_dof[g]] = quat_to_rot(quat).T @ rate[3:]
+        # A ball joint's velocity is the angular velocity in the body frame: R^T w.
+        if rate[3:].any():
+            rot = np.empty(9)
+            mujoco.mju_quat2Mat(rot, quat)
+            data.qvel[self._ball_dof[g]] = rot.reshape(3, 3).T @ rate[3:]
+        else:
+            data.qvel[self._ball_dof[g]] = 0.0
 
     def hold(self, data: mujoco.MjData) -> None:
         """Keep every gripper still at its commanded pose (before each physics step while settling)."""
