@@ -1,0 +1,266 @@
+"""Fig. 8 and 9 of the paper: task performance of the benchmark and the new controller.
+
+:func:`task_performance` runs ``rope.matching_zig_path`` and ``cloth.covering_two_cylinders``: task
+error against time, success, and rendered start and end configurations (:func:`render_frame`, MuJoCo
+or a matplotlib fallback); :func:`task_performance_table` prints its result.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from dirigid_suite.paper_common import (
+    BENCHMARK,
+    PERF_TASKS,
+    QUICK_STEPS,
+    Variant,
+    Watched,
+    _first,
+    _load,
+    _log,
+    _pyplot,
+    _run,
+    _status_counts,
+    _write_json,
+    format_table,
+)
+
+PERF_VARIANTS = (BENCHMARK, Variant("dirigid", "dirigid", (), "tab:blue"))
+# Free camera per task (azimuth, elevation [deg], distance [m]), looking at the start scene's centre.
+CAMERAS = {
+    "rope.matching_zig_path": (160.0, -65.0, 1.1),
+    "cloth.covering_two_cylinders": (135.0, -35.0, 1.2),
+}
+
+
+def _scene_center(env) -> np.ndarray:
+    """Centre of the bounding box of the object (current state) and the goal points."""
+    pts = np.asarray(env.physics.data.flexvert_xpos, float)
+    targets = env.task.scene.targets
+    if len(targets):
+        pts = np.concatenate([pts, targets])
+    return 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+
+
+_RENDER = {"backend": None}  # "mujoco" or "matplotlib" once known: a failed GL context is not retried
+
+
+def render_frame(env, view: tuple[float, float, float], lookat, size=(480, 640)) -> np.ndarray:
+    """An RGB frame of the current state from a free camera (azimuth, elevation [deg], distance [m])
+    looking at ``lookat``, goal points drawn as red dots.
+
+    Falls back to a matplotlib 3D scatter of the points, goal and obstacle outlines where MuJoCo
+    cannot render (no OpenGL context)."""
+    if _RENDER["backend"] != "matplotlib":
+        try:
+            img = _render_mujoco(env, view, lookat, size)
+            _RENDER["backend"] = "mujoco"
+            return img
+        except Exception as exc:  # no GL context on this machine: draw the state instead
+            _log(f"MuJoCo rendering unavailable ({type(exc).__name__}: {exc}); drawing 3D scatters instead")
+            _RENDER["backend"] = "matplotlib"
+    return _render_scatter(env, view, lookat, size)
+
+
+def _render_mujoco(env, view, lookat, size) -> np.ndarray:
+    import mujoco
+
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.azimuth, cam.elevation, cam.distance = view
+    cam.lookat[:] = lookat
+    renderer = mujoco.Renderer(model, *size)
+    try:
+        renderer.update_scene(data, camera=cam)
+        scn = renderer.scene
+        for p in env.task.scene.targets:
+            if scn.ngeom >= scn.maxgeom:
+                break
+            mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, np.array([0.006, 0, 0]),
+                                np.asarray(p, float), np.eye(3).ravel(), np.array([0.9, 0.1, 0.1, 1.0], np.float32))
+            scn.ngeom += 1
+        return renderer.render().copy()
+    finally:
+        renderer.close()
+
+
+def _obstacle_outline(ob, n: int = 24) -> list[np.ndarray]:
+    """Polylines (k, 3) outlining an obstacle (world frame); nothing for half-spaces."""
+    q = np.asarray(ob.quat, float)
+    w, x, y, z = q / np.linalg.norm(q)
+    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    a = np.linspace(0, 2 * np.pi, n)
+    lines = []
+    if ob.kind == "box":
+        hx, hy, hz = ob.size
+        sq = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy], [-hx, -hy]])
+        for zz in (-hz, hz):
+            lines.append(np.column_stack([sq, np.full(5, zz)]))
+        for cx, cy in sq[:4]:
+            lines.append(np.array([[cx, cy, -hz], [cx, cy, hz]]))
+    elif ob.kind in ("cylinder", "capsule"):
+        r, h = ob.size
+        for zz in (-h, h):
+            lines.append(np.column_stack([r * np.cos(a), r * np.sin(a), np.full(n, zz)]))
+        for t in np.linspace(0, 2 * np.pi, 8, endpoint=False):
+            lines.append(np.array([[r * np.cos(t), r * np.sin(t), -h], [r * np.cos(t), r * np.sin(t), h]]))
+    elif ob.kind == "sphere":
+        r = ob.size[0]
+        lines += [np.column_stack([r * np.cos(a), r * np.sin(a), 0 * a]),
+                  np.column_stack([r * np.cos(a), 0 * a, r * np.sin(a)])]
+    return [np.asarray(ob.pos, float) + line @ rot.T for line in lines]
+
+
+def _render_scatter(env, view, lookat, size) -> np.ndarray:
+    plt = _pyplot()
+    h, w = size
+    fig = plt.figure(figsize=(w / 100, h / 100), dpi=100)
+    ax = fig.add_subplot(projection="3d")
+    pts = np.asarray(env.physics.data.flexvert_xpos, float)
+    ax.scatter(*pts.T, s=6, color="tab:blue")
+    targets = env.task.scene.targets
+    if len(targets):
+        ax.scatter(*np.asarray(targets).T, s=4, color="tab:red")
+    for ob in env.task.scene.obstacles:
+        for line in _obstacle_outline(ob):
+            ax.plot(*line.T, color="0.5", lw=0.7)
+    half = 0.4 * view[2]
+    c = np.asarray(lookat, float)
+    ax.set(xlim=(c[0] - half, c[0] + half), ylim=(c[1] - half, c[1] + half), zlim=(c[2] - half, c[2] + half))
+    ax.view_init(elev=-view[1], azim=view[0] + 180.0)
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return img
+
+
+def perf_record(result, watched: Watched, scene, variant: Variant) -> dict:
+    m, dt = result.metrics, scene.dt
+    err = m["task_error"]
+    reached = _first(err <= scene.success_threshold)
+    return {
+        **variant.record(),
+        "steps": result.steps,
+        "initial_task_error_m": None,  # filled from the reset state by the caller
+        "final_task_error_m": float(err[-1]),
+        "min_task_error_m": float(err.min()),
+        "success": bool(result.success),
+        "first_success_step": None if reached is None else reached + 1,
+        "first_success_time_s": None if reached is None else (reached + 1) * dt,
+        "steps_at_or_below_threshold": int(np.sum(err <= scene.success_threshold)),
+        "max_stretch_ratio": float(m["stretch_ratio"].max()),
+        "torn": bool(np.any(m["max_edge_strain"] > scene.tear_strain)),
+        "max_penetration_m": float(m["max_penetration"].max()),
+        "mean_solve_time_ms": 1e3 * float(m["solve_time_s"].mean()),
+        "solver_failures": int(watched.last_info.failures),
+        "status_counts": _status_counts(watched.statuses),
+        "series": {"time_s": (np.arange(result.steps) + 1) * dt, "task_error": err},
+    }
+
+
+def plot_task_error(task_rec: dict, name: str, path: pathlib.Path) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
+    for v in PERF_VARIANTS:
+        run = task_rec["runs"][v.label]
+        t = np.concatenate([[0.0], np.asarray(run["series"]["time_s"], float)])
+        err = np.concatenate([[run["initial_task_error_m"]], run["series"]["task_error"]])
+        ax.plot(t, err, color=v.color, lw=1.3, label=f"{v.label} (final {run['final_task_error_m']:.3f} m)")
+        if run["first_success_step"] is not None:
+            k = run["first_success_step"]
+            ax.axvline(t[k], color=v.color, ls=":", lw=1.0)
+    ax.axhline(task_rec["success_threshold"], color="0.4", ls="--", lw=1.0,
+               label=f"success threshold {task_rec['success_threshold']:g} m")
+    ax.set(xlabel="time [s]", ylabel="task error [m]", title=f"{name}: task error (dotted: success reached)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_frames(frames: dict, name: str, path: pathlib.Path) -> None:
+    """``frames[label] = (start, end)`` as a grid: a row per controller."""
+    plt = _pyplot()
+    n = len(frames)
+    fig, axes = plt.subplots(n, 2, figsize=(9, 3.5 * n), layout="constrained", squeeze=False)
+    for row, (label, (start, end)) in enumerate(frames.items()):
+        for col, (img, when) in enumerate(((start, "start"), (end, "end"))):
+            axes[row, col].imshow(img)
+            axes[row, col].set_title(f"{label}: {when}", fontsize=10)
+            axes[row, col].axis("off")
+    fig.suptitle(f"{name} (red: goal points)")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def task_performance(out_dir, quick: bool = False, seed: int = 0) -> dict:
+    """Fig. 8, 9: task error against time, success, and start and end frames of both controllers;
+    writes ``task_performance.json``, ``task_performance_{rope,cloth}.png`` (error),
+    ``task_performance_{rope,cloth}_frames.png`` and the single frames under ``frames/``."""
+    plt = _pyplot()
+    out = pathlib.Path(out_dir)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    size = (240, 320) if quick else (480, 640)
+    tasks = {}
+    for domain, task in PERF_TASKS:
+        name = f"{domain}.{task}"
+        runs, frames = {}, {}
+        for v in PERF_VARIANTS:
+            env = _load(domain, task, seed, None)
+            steps = QUICK_STEPS if quick else env.task.time_limit_steps
+            start = {}
+
+            def at_reset(env=env, start=start, view=CAMERAS[name]):
+                start["center"] = _scene_center(env)
+                start["task_error"] = float(env.task.observation_values(env.physics)["task_error"])
+                start["frame"] = render_frame(env, view, start["center"], size)
+
+            result, watched = _run(env, v, steps, f"{name} {v.label}", seed, on_reset=at_reset)
+            end = render_frame(env, CAMERAS[name], start["center"], size)
+            rec = perf_record(result, watched, env.task.scene, v)
+            rec["initial_task_error_m"] = start["task_error"]
+            tag = f"{name.replace('.', '_')}_{v.controller}"
+            for when, img in (("start", start["frame"]), ("end", end)):
+                plt.imsave(out / "frames" / f"{tag}_{when}.png", img)
+                rec[f"{when}_frame"] = f"frames/{tag}_{when}.png"
+            runs[v.label] = rec
+            frames[v.label] = (start["frame"], end)
+        scene = env.task.scene
+        b, d = runs[PERF_VARIANTS[0].label], runs[PERF_VARIANTS[1].label]
+        tasks[name] = {
+            "success_threshold": scene.success_threshold, "d_max": scene.d_max, "dt_s": scene.dt, "steps": steps,
+            "camera": dict(zip(("azimuth_deg", "elevation_deg", "distance_m"), CAMERAS[name], strict=True)),
+            "runs": runs,
+            "final_error_ratio_dirigid_over_benchmark": (d["final_task_error_m"] / b["final_task_error_m"]
+                                                         if b["final_task_error_m"] > 0 else None),
+            "png": f"task_performance_{domain}.png", "frames_png": f"task_performance_{domain}_frames.png",
+        }
+        plot_task_error(tasks[name], name, out / tasks[name]["png"])
+        plot_frames(frames, name, out / tasks[name]["frames_png"])
+    data = {"experiment": "task performance (paper Fig. 8, 9)", "seed": seed, "quick": quick,
+            "success_definition": "task error <= the task's success_threshold",
+            "frame_renderer": _RENDER["backend"], "tasks": tasks}
+    return _write_json(data, out / "task_performance.json")
+
+
+def task_performance_table(data: dict) -> str:
+    rows = [("task", "controller", "initial err m", "final err m", "min err m", "success", "reached at step",
+             "steps <= thr", "max gamma", "torn", "max pen mm", "solve ms", "ratio d/b")]
+    for name, task in data["tasks"].items():
+        ratio = task["final_error_ratio_dirigid_over_benchmark"]
+        for label, r in task["runs"].items():
+            rows.append((
+                name, label, f"{r['initial_task_error_m']:.3f}", f"{r['final_task_error_m']:.4f}",
+                f"{r['min_task_error_m']:.4f}", "yes" if r["success"] else "no",
+                "-" if r["first_success_step"] is None else str(r["first_success_step"]),
+                f"{r['steps_at_or_below_threshold']}/{r['steps']}", f"{r['max_stretch_ratio']:.4f}",
+                "yes" if r["torn"] else "no",
+                f"{1e3 * r['max_penetration_m']:.1f}", f"{r['mean_solve_time_ms']:.1f}",
+                "-" if ratio is None or r["controller"] == "benchmark" else f"{ratio:.3f}",
+            ))
+    return format_table(rows)

@@ -1,0 +1,168 @@
+"""Table I of the paper: time per controller call.
+
+:func:`bench_controllers` times ``benchmark``, ``dirigid`` and ``dirigid_pgd`` on the same recorded
+states of the four control tasks, interleaved call by call, beside the paper's numbers;
+:func:`bench_table` prints its result.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import platform
+import time
+
+import numpy as np
+
+import controllers
+import dirigid_suite
+from dirigid_suite.paper_common import CONTROL_TASKS, _log, _pyplot, _status_counts, _write_json, format_table
+
+BENCH_CONTROLLERS = ("benchmark", "dirigid", "dirigid_pgd")
+BENCH_STATES = 100
+QUICK_BENCH_STATES = 5
+
+# Table I (s per call, desktop i7) and the "# evals" row of Table II, in CONTROL_TASKS order. Table
+# I's column labels did not survive the paper's text; they are taken to be Table II's.
+PAPER_TABLE_I_S = {
+    "benchmark": dict(zip([f"{d}.{t}" for d, t in CONTROL_TASKS], (0.0055, 0.0054, 0.0153, 0.0037), strict=True)),
+    "new_method": dict(zip([f"{d}.{t}" for d, t in CONTROL_TASKS], (0.0342, 0.0834, 0.2363, 0.1008), strict=True)),
+}
+PAPER_MODEL_EVALS = dict(zip([f"{d}.{t}" for d, t in CONTROL_TASKS], (50.72, 143.5, 83.81, 63.32), strict=True))
+
+
+def record_states(domain: str, task: str, n: int, seed: int) -> tuple:
+    """The task's scene and ``n`` observations of a benchmark rollout (the reset state first)."""
+    env = dirigid_suite.load(domain, task, task_kwargs={"random": seed, "terminate_on_tear": False,
+                                                          "time_limit_steps": 10**9})
+    ctrl = controllers.make("benchmark")
+    ts = env.reset()
+    ctrl.reset(env.task.scene)
+    states = [ts.observation]
+    while len(states) < n:
+        ts = env.step(ctrl(ts.observation))
+        states.append(ts.observation)
+    return env.task.scene, states
+
+
+def _copy(obs: dict) -> dict:
+    return {k: np.array(v, copy=True) for k, v in obs.items()}
+
+
+def time_controllers(scene, states, names=BENCH_CONTROLLERS) -> dict:
+    """Per controller: wall time [ms] and model evaluations of each call on ``states``, replayed in
+    order by every controller (each keeps its own warm start); the order of the controllers is
+    rotated state by state."""
+    ctrls = {}
+    for name in names:
+        c = controllers.make(name)
+        c.reset(scene)
+        c(_copy(states[0]))  # build and warm caches outside the timing
+        c.reset(scene)
+        ctrls[name] = c
+    samples = {n: {"wall_ms": [], "solve_ms": [], "model_evals": [], "iterations": [], "status": []} for n in names}
+    for t, obs in enumerate(states):
+        for j in range(len(names)):
+            name = names[(j + t) % len(names)]
+            c, arg = ctrls[name], _copy(obs)
+            t0 = time.perf_counter()
+            c(arg)
+            wall = time.perf_counter() - t0
+            s, info = samples[name], c.last_info
+            s["wall_ms"].append(1e3 * wall)
+            s["solve_ms"].append(1e3 * info.solve_time_s)
+            s["model_evals"].append(info.model_evals)
+            s["iterations"].append(info.iterations)
+            s["status"].append(info.status)
+    out = {}
+    for name, s in samples.items():
+        wall = np.asarray(s["wall_ms"])
+        out[name] = {
+            "calls": len(wall), "mean_ms": float(wall.mean()), "p95_ms": float(np.percentile(wall, 95)),
+            "median_ms": float(np.median(wall)), "max_ms": float(wall.max()),
+            "mean_solve_time_ms": float(np.mean(s["solve_ms"])),
+            "mean_model_evals": float(np.mean(s["model_evals"])),
+            "mean_iterations": float(np.mean(s["iterations"])),
+            "failures": int(ctrls[name].last_info.failures),
+            "status_counts": _status_counts(s["status"]),
+        }
+    return out
+
+
+def plot_bench(tasks: dict, path: pathlib.Path) -> None:
+    plt = _pyplot()
+    names = list(tasks)
+    fig, ax = plt.subplots(figsize=(9, 4.2), layout="constrained")
+    width = 0.8 / (len(BENCH_CONTROLLERS) + 2)
+    x = np.arange(len(names))
+    colors = {"benchmark": "tab:red", "dirigid": "tab:blue", "dirigid_pgd": "tab:green"}
+    for j, c in enumerate(BENCH_CONTROLLERS):
+        mean = [tasks[n]["controllers"][c]["mean_ms"] for n in names]
+        p95 = [tasks[n]["controllers"][c]["p95_ms"] for n in names]
+        ax.bar(x + j * width, mean, width, color=colors[c], label=f"{c} (bar: mean)")
+        ax.plot(x + j * width, p95, "k_", ms=12, mew=1.5, label="p95" if j == 0 else None)
+    k = len(BENCH_CONTROLLERS)
+    for j, (key, color) in enumerate((("benchmark", "#f0b0b0"), ("new_method", "0.7"))):
+        paper = [1e3 * PAPER_TABLE_I_S[key][n] for n in names]
+        ax.bar(x + (k + j) * width, paper, width, color=color, label=f"paper, {key.replace('_', ' ')} (i7)")
+    ax.set_xticks(x + width * (k + 1) / 2, names, fontsize=8)
+    ax.set_yscale("log")
+    ax.set_ylabel("time per controller call [ms]")
+    ax.set_title("controller time per call (Table I)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int | None = None) -> dict:
+    """Table I: time per call of the three controllers on the same recorded states of the four
+    control tasks; writes ``bench_controllers.json`` and ``bench_controllers.png``."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    n = states if states is not None else (QUICK_BENCH_STATES if quick else BENCH_STATES)
+    tasks = {}
+    for domain, task in CONTROL_TASKS:
+        name = f"{domain}.{task}"
+        _log(f"{name}: recording {n} states of a benchmark rollout")
+        scene, recorded = record_states(domain, task, n, seed)
+        _log(f"{name}: timing {', '.join(BENCH_CONTROLLERS)} on them")
+        per = time_controllers(scene, recorded)
+        bm = per["benchmark"]
+        tasks[name] = {
+            "states": n, "d_max": scene.d_max, "controllers": per,
+            "ratio_mean_dirigid_over_benchmark": per["dirigid"]["mean_ms"] / bm["mean_ms"],
+            "ratio_mean_dirigid_pgd_over_benchmark": per["dirigid_pgd"]["mean_ms"] / bm["mean_ms"],
+            "ratio_p95_dirigid_over_benchmark": per["dirigid"]["p95_ms"] / bm["p95_ms"],
+            "paper_ms": {"benchmark": 1e3 * PAPER_TABLE_I_S["benchmark"][name],
+                         "new_method": 1e3 * PAPER_TABLE_I_S["new_method"][name]},
+            "paper_ratio_new_over_benchmark": PAPER_TABLE_I_S["new_method"][name] / PAPER_TABLE_I_S["benchmark"][name],
+            "paper_mean_model_evals_new_method": PAPER_MODEL_EVALS[name],
+        }
+    data = {
+        "experiment": "controller time per call (paper Table I)", "seed": seed, "quick": quick,
+        "method": "one benchmark rollout per task recorded; every controller called on every recorded state, "
+                  "in order, the controllers' order rotated state by state; wall time of the call",
+        "machine": {"processor": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
+                    "python": platform.python_version(),
+                    "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS")},
+        "paper_machine": "desktop i7 (paper Section V-E)",
+        "tasks": tasks,
+    }
+    data = _write_json(data, out / "bench_controllers.json")
+    plot_bench(data["tasks"], out / "bench_controllers.png")
+    return data
+
+
+def bench_table(data: dict) -> str:
+    rows = [("task", "controller", "mean ms", "p95 ms", "median ms", "model evals", "iters", "fail",
+             "ratio/bm", "paper ms", "paper evals")]
+    for name, task in data["tasks"].items():
+        bm = task["controllers"]["benchmark"]["mean_ms"]
+        for c, r in task["controllers"].items():
+            paper = task["paper_ms"]["benchmark" if c == "benchmark" else "new_method"]
+            rows.append((name, c, f"{r['mean_ms']:.2f}", f"{r['p95_ms']:.2f}", f"{r['median_ms']:.2f}",
+                         f"{r['mean_model_evals']:.1f}", f"{r['mean_iterations']:.1f}", str(r["failures"]),
+                         f"{r['mean_ms'] / bm:.1f}", f"{paper:.1f}",
+                         "-" if c == "benchmark" else f"{task['paper_mean_model_evals_new_method']:.1f}"))
+    return format_table(rows)
