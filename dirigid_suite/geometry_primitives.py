@@ -1,0 +1,94 @@
+"""Signed distance and outward normal of each uninflated primitive, in the obstacle frame.
+
+Helpers of :mod:`dirigid_suite.geometry`, which describes the shapes and how inflation enters; the
+functions here are per kind and know nothing of frames, inflation or obstacle sets.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["LOCAL_DISTANCE", "LocalDistance"]
+
+# Guards divisions by a norm that is zero only where the quotient is not used.
+_TINY = 1e-300
+
+# Internally points are stored component-first, (3, M), in the obstacle frame, one column per
+# (obstacle, point) pair: each coordinate is then a contiguous row, which makes the elementwise
+# arithmetic several times faster than on (M, 3) columns for the few hundred points of a rope.
+# Shape parameters travel along as (S, M) or (S, 1) arrays: the MuJoCo size of each column's obstacle.
+LocalDistance = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+# ----------------------------------------------------------------------------------------------------
+# Signed distance of each uninflated shape: p (3, M), size (S, M) -> (dist (M,), unit normal (3, M)).
+# Where the nearest surface point is not unique (on the medial axis: the centre of a sphere, the axis
+# of a cylinder, the diagonal planes inside a box) one of the valid normals is returned.
+
+
+def _unit_or(v: np.ndarray, norm: np.ndarray, fallback: tuple[float, ...]) -> np.ndarray:
+    """Columns of v (K, M) divided by norm (M,), or ``fallback`` (K,) where norm is 0 (where any
+    direction is valid)."""
+    ok = norm > 0.0
+    return np.where(ok, v / np.where(ok, norm, 1.0), np.array(fallback)[:, None])
+
+
+def _sd_halfspace(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    del size  # the solid is z <= 0
+    normal = np.zeros_like(p)
+    normal[2] = 1.0
+    return p[2].copy(), normal
+
+
+def _sd_sphere(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    length = np.sqrt((p * p).sum(axis=0))
+    return length - size[0], _unit_or(p, length, (0.0, 0.0, 1.0))
+
+
+def _sd_capsule(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    v = p.copy()  # offset from the nearest point of the axis segment
+    v[2] -= np.clip(p[2], -size[1], size[1])
+    length = np.sqrt((v * v).sum(axis=0))
+    return length - size[0], _unit_or(v, length, (1.0, 0.0, 0.0))
+
+
+def _sd_box_core(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance to an axis-aligned box from the excesses q (K, M) of |coordinates| over the
+    half extents, and the unit direction (K, M) >= 0 of the normal in the positive orthant."""
+    inner = q.max(axis=0)  # > 0 exactly when the point is outside
+    outside = inner > 0.0
+    out = np.maximum(q, 0.0)
+    outer = np.sqrt((out * out).sum(axis=0))
+    dist = np.where(outside, outer, inner)
+    # Inside: the nearest face is the one of largest excess; keep the first of tied faces so that
+    # the normal stays a unit vector on the diagonal planes.
+    face = q == inner
+    for k in range(1, len(q)):
+        face[k] &= ~face[:k].any(axis=0)
+    return dist, np.where(outside, out / np.maximum(outer, _TINY), face)
+
+
+def _sd_box(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    dist, direction = _sd_box_core(np.abs(p) - size)
+    return dist, np.copysign(direction, p)
+
+
+def _sd_cylinder(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # A cylinder is a 2D box in (distance from the axis, |z|).
+    rho = np.sqrt(p[0] * p[0] + p[1] * p[1])
+    dist, direction = _sd_box_core(np.stack([rho - size[0], np.abs(p[2]) - size[1]]))
+    normal = np.empty_like(p)
+    normal[:2] = _unit_or(p[:2], rho, (1.0, 0.0)) * direction[0]
+    normal[2] = np.copysign(direction[1], p[2])
+    return dist, normal
+
+
+LOCAL_DISTANCE: dict[str, LocalDistance] = {
+    "halfspace": _sd_halfspace,
+    "sphere": _sd_sphere,
+    "capsule": _sd_capsule,
+    "cylinder": _sd_cylinder,
+    "box": _sd_box,
+}
