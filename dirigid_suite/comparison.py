@@ -1,0 +1,216 @@
+"""``dirigid compare``: controllers x tasks x seeds episodes, one CSV row each, and their summaries.
+
+``compare`` runs controllers x tasks x seeds episodes in worker processes and appends one CSV row per
+episode as it ends (an interrupted comparison keeps what finished), then plots the headline numbers.
+
+Task ids are ``"domain.task"`` (e.g. ``"rope.wrapping_cylinder"``).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import dataclasses
+import multiprocessing
+import pathlib
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+
+import numpy as np
+
+from dirigid_suite.comparison_plots import plot_compare
+
+RESULT_FIELDS = (
+    "task", "controller", "seed", "gripper", "max_steps", "steps", "final_task_error", "max_stretch_ratio",
+    "max_edge_strain", "max_penetration", "mean_solve_time_ms", "mean_model_evals", "torn", "unstable",
+    "success", "wall_time_s", "error",
+)
+
+
+def task_ids(tag: str | None = None) -> tuple[str, ...]:
+    """Every registered task id, or those tagged ``tag`` (e.g. ``"control"``, ``"model_accuracy"``)."""
+    import dirigid_suite
+
+    if tag is None:
+        return tuple(f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS)
+    return tuple(f"{d}.{t}" for d in dirigid_suite.TASKS_BY_DOMAIN
+                 for t in getattr(dirigid_suite, d).SUITE.tagged(tag))
+
+
+def split_task(task_id: str) -> tuple[str, str]:
+    """``"rope.pull_turn"`` -> ``("rope", "pull_turn")``; ``ValueError`` naming the valid ids."""
+    valid = task_ids()
+    if task_id not in valid:
+        raise ValueError(f"unknown task {task_id!r}; valid: {', '.join(valid)}")
+    domain, task = task_id.split(".", 1)
+    return domain, task
+
+
+def check_controllers(names: Iterable[str]) -> None:
+    """``ValueError`` naming the registered controllers if any of ``names`` is not one."""
+    import controllers
+
+    valid = controllers.available()
+    unknown = [n for n in names if n not in valid]
+    if unknown:
+        raise ValueError(f"unknown controller(s) {', '.join(unknown)}; valid: {', '.join(valid)}")
+
+
+# -- one episode (runs in a worker process) -----------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """One episode of a comparison; plain data so that it pickles into a spawned worker.
+
+    ``steps=None`` runs the task's time limit; ``rrd`` / ``series`` are output paths (optional) for a
+    Rerun recording and an ``.npz`` of the per-step metrics.
+    """
+
+    task: str
+    controller: str
+    seed: int
+    steps: int | None = None
+    gripper: str = "floating"
+    rrd: str | None = None
+    series: str | None = None
+
+
+def run_one(ep: Episode) -> dict:
+    """Run ``ep`` and return its CSV row; a failure is a row with ``error`` set, never an exception."""
+    import controllers
+    import dirigid_suite
+    from dirigid_suite.rollout import run_episode
+
+    row = {"task": ep.task, "controller": ep.controller, "seed": ep.seed, "gripper": ep.gripper,
+           "max_steps": "" if ep.steps is None else ep.steps, "error": ""}
+    try:
+        domain, task = split_task(ep.task)
+        env = dirigid_suite.load(domain, task, task_kwargs={"random": ep.seed, "gripper": ep.gripper})
+        result = run_episode(env, controllers.make(ep.controller), steps=ep.steps, rrd_path=ep.rrd,
+                             seed=ep.seed)
+    except Exception as exc:  # one failed episode must not end the comparison
+        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")[:300]
+        traceback.print_exc(file=sys.stderr)
+        return row
+    row.update(result.final())
+    evals = result.metrics["model_evals"]
+    row["mean_model_evals"] = float(np.mean(evals)) if len(evals) else float("nan")
+    if ep.series is not None:
+        np.savez_compressed(ep.series, dt=env.task.scene.dt, **result.metrics)
+    return row
+
+
+# -- compare ------------------------------------------------------------------------------------------
+
+
+def episodes(controllers: Sequence[str], tasks: Sequence[str], seeds: Sequence[int]) -> list[tuple]:
+    """``(task, controller, seed)`` for every combination, tasks outermost."""
+    return [(t, c, s) for t in tasks for c in controllers for s in seeds]
+
+
+def _slug(task: str, controller: str, seed: int) -> str:
+    return f"{task}__{controller}__seed{seed}"
+
+
+def read_results(path) -> list[dict]:
+    """Rows of a ``results.csv`` (numbers as floats where they parse)."""
+    rows = []
+    with open(path, newline="") as f:
+        for raw in csv.DictReader(f):
+            row = {}
+            for k, v in raw.items():
+                try:
+                    row[k] = float(v) if k not in ("task", "controller", "gripper", "error") else v
+                except ValueError:
+                    row[k] = v
+            rows.append(row)
+    return rows
+
+
+def compare(controllers: Sequence[str], tasks: Sequence[str], seeds: Sequence[int], steps: int | None = None,
+            workers: int = 1, out="compare", record: bool = False, resume: bool = False,
+            gripper: str = "floating", log: Callable[[str], None] | None = None) -> list[dict]:
+    """Run every (task, controller, seed) episode and collect one row each (``RESULT_FIELDS``).
+
+    Rows are appended to ``out/results.csv`` as episodes end, so an interrupted comparison keeps
+    what finished; ``resume`` keeps an existing file and skips the episodes it holds. ``workers > 1``
+    runs episodes in that many spawned processes. Per-step metrics go to ``out/series/*.npz`` and,
+    with ``record``, Rerun recordings to ``out/rrd/*.rrd``. Ends with the plots of :func:`plot_compare`.
+    """
+    check_controllers(controllers)
+    for t in tasks:
+        split_task(t)
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    out = pathlib.Path(out)
+    (out / "series").mkdir(parents=True, exist_ok=True)
+    if record:
+        (out / "rrd").mkdir(exist_ok=True)
+    csv_path = out / "results.csv"
+    done = {}
+    if resume and csv_path.exists():
+        done = {(r["task"], r["controller"], int(r["seed"])): r for r in read_results(csv_path) if not r["error"]}
+    else:
+        with open(csv_path, "w", newline="") as f:
+            csv.DictWriter(f, RESULT_FIELDS).writeheader()
+    jobs = [
+        Episode(t, c, int(s), steps, gripper,
+                rrd=str(out / "rrd" / f"{_slug(t, c, s)}.rrd") if record else None,
+                series=str(out / "series" / f"{_slug(t, c, s)}.npz"))
+        for t, c, s in episodes(controllers, tasks, seeds) if (t, c, int(s)) not in done
+    ]
+    rows = list(done.values())
+    started = time.perf_counter()
+
+    def finished(row: dict) -> None:
+        with open(csv_path, "a", newline="") as f:  # reopened per row: on disk as soon as it is known
+            csv.DictWriter(f, RESULT_FIELDS).writerow({k: row.get(k, "") for k in RESULT_FIELDS})
+        rows.append(row)
+        status = f"error: {row['error']}" if row["error"] else (
+            f"task error {row['final_task_error']:.4g}, max gamma {row['max_stretch_ratio']:.4g}, "
+            f"solve {row['mean_solve_time_ms']:.1f} ms")
+        log(f"[{len(rows)}/{len(jobs) + len(done)}] {row['task']} {row['controller']} seed {row['seed']}: "
+            f"{status}  ({time.perf_counter() - started:.0f} s)")
+
+    if workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            finished(run_one(job))
+    else:
+        # spawn: a clean interpreter per worker (MuJoCo and BLAS threads do not survive fork well).
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            futures = [pool.submit(run_one, job) for job in jobs]
+            try:
+                for future in concurrent.futures.as_completed(futures):
+                    finished(future.result())
+            except BaseException:
+                for future in futures:
+                    future.cancel()
+                raise
+    order = {key: i for i, key in enumerate(episodes(controllers, tasks, [int(s) for s in seeds]))}
+    rows.sort(key=lambda r: order.get((r["task"], r["controller"], int(r["seed"])), len(order)))
+    plot_compare(rows, out)
+    return rows
+
+
+def summarise(rows: Sequence[dict], metrics: Sequence[str]) -> list[dict]:
+    """Mean of ``metrics`` over seeds per (task, controller), failed episodes left out."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if not r.get("error"):
+            groups.setdefault((r["task"], r["controller"]), []).append(r)
+    return [{"task": t, "controller": c, "episodes": len(g),
+             **{m: float(np.mean([float(r[m]) for r in g])) for m in metrics}} for (t, c), g in groups.items()]
+
+
+def markdown_table(rows: Sequence[dict], columns: Sequence[str], fmt: str = ".4g") -> str:
+    """A markdown table of ``rows`` (floats formatted with ``fmt``)."""
+
+    def cell(v):
+        return format(v, fmt) if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(r.get(c, "")) for c in columns) + " |" for r in rows]
+    return "\n".join(lines)
