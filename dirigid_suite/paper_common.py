@@ -10,6 +10,7 @@ Step convention: ``metrics[k]`` of a run is the state after ``k + 1`` control st
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
@@ -175,3 +176,20 @@ def format_table(rows) -> str:
     lines = ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def experiment_main(argv, doc: str, run, table, written: str) -> int:
+    """The command line shared by the experiment scripts in ``tools/``.
+
+    Parses ``--out DIR [--seed S] [--quick]``, runs ``run(out, quick=, seed=)``, prints
+    ``table(result)`` and says what was ``written``.
+    """
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help=f"{QUICK_STEPS} steps per run (a smoke test)")
+    args = parser.parse_args(argv)
+    data = run(args.out, quick=args.quick, seed=args.seed)
+    print(table(data))
+    print(f"wrote {written} in {args.out}")
+    return 0

@@ -28,6 +28,7 @@ from dirigid_suite.paper_common import (
     Progress,
     Variant,
     Watched,
+    experiment_main,
     format_table,
 )
 from dirigid_suite.paper_stretching import (
@@ -65,7 +66,7 @@ from dirigid_suite.paper_timing import (
 __all__ = [
     # shared
     "BENCHMARK", "CONTROL_TASKS", "PERF_TASKS", "QUICK_STEPS", "STRETCH_TASKS", "Progress", "Variant", "Watched",
-    "format_table",
+    "experiment_main", "format_table",
     # Fig. 7
     "AUTHORS_D_MAX", "STRETCH_CONFIGURATIONS", "STRETCH_VARIANTS", "plot_stretching", "stretch_record",
     "stretching", "stretching_table",

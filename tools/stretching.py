@@ -14,23 +14,14 @@ per-step series) and ``stretching_rope.png``, ``stretching_cloth.png``,
 
 from __future__ import annotations
 
-import argparse
-import os
 import sys
 
 from dirigid_suite import paper_experiments as pe
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help=f"{pe.QUICK_STEPS} steps per run (a smoke test)")
-    args = parser.parse_args(argv)
-    data = pe.stretching(args.out, quick=args.quick, seed=args.seed)
-    print(pe.stretching_table(data))
-    print(f"wrote {os.path.join(args.out, 'stretching.json')} and the stretching_*.png figures")
-    return 0
+    written = "stretching.json and the stretching_*.png figures"
+    return pe.experiment_main(argv, __doc__, pe.stretching, pe.stretching_table, written)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ the single frames under ``frames/``.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -24,15 +23,8 @@ from dirigid_suite import paper_experiments as pe  # noqa: E402
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help=f"{pe.QUICK_STEPS} steps per run (a smoke test)")
-    args = parser.parse_args(argv)
-    data = pe.task_performance(args.out, quick=args.quick, seed=args.seed)
-    print(pe.task_performance_table(data))
-    print(f"wrote {os.path.join(args.out, 'task_performance.json')} and the task_performance_*.png figures")
-    return 0
+    written = "task_performance.json and the task_performance_*.png figures"
+    return pe.experiment_main(argv, __doc__, pe.task_performance, pe.task_performance_table, written)
 
 
 if __name__ == "__main__":
