@@ -86,3 +86,21 @@ def test_ci_runs_the_readme_commands():
     ci = (root / ".ci" / "run").read_text()
     assert install in ci and test in ci
     assert install.startswith("pip install") and "--rrd" in install and test.startswith("python -m pytest")
+
+
+def test_the_models_example_runs():
+    """The README's "Using the models" snippet, run on a real state."""
+    import pathlib
+    import re
+
+    import numpy as np
+
+    import dirigid_suite
+
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text.split("## Using the models", 1)[1]
+    code = re.search(r"```python\n(.*?)\n```", section, flags=re.S).group(1)
+    env = dirigid_suite.load("rope", "wrapping_cylinder", task_kwargs={"random": 0})
+    ns = {"env": env, "ts": env.reset(), "dq": np.zeros(12), "dqs": np.zeros((3, 12))}
+    exec(code, ns)
+    assert ns["dp"].shape == (30, 3) and ns["dps"].shape == (3, 30, 3) and ns["J"].shape == (90, 12)
