@@ -180,9 +180,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="the paper's experiments into OUT/REPORT.md")
     p.add_argument("--out", default="reproduce")
-    p.add_argument("--quick", action="store_true", help=f"controller episodes of at most "
-                   f"{experiments.QUICK_STEPS} steps (minutes instead of the full run)")
-    p.add_argument("--steps", type=int, default=None, help="at most this many steps in every episode")
+    p.add_argument("--quick", action="store_true", help="a smoke test: the controller experiments run a few "
+                   "steps each (under a minute instead of the full run)")
+    p.add_argument("--steps", type=int, default=None, help="at most this many steps in the model-accuracy "
+                   "episodes (and in a --tasks comparison); the paper's controller experiments then run "
+                   "shortened, as with --quick")
     p.add_argument("--workers", type=int, default=1, help="worker processes for the controller episodes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids to restrict the run to")

@@ -85,6 +85,9 @@ class FloatingGrippers:
         self._ball_dof = np.array([model.jnt_dofadr[j] + np.arange(3) for j in balls])
         self._pos0 = model.body_pos[self.body_ids].copy()
         self._quat0 = model.body_quat[self.body_ids].copy()
+        # The slide joints come before the ball joint, so they slide along the body's initial
+        # axes: world displacement = R0 @ joint displacement.
+        self._rot0 = quat_to_rot(self._quat0)
         self._dt = control_dt
         self.reset()
 
@@ -105,11 +108,11 @@ class FloatingGrippers:
         self._dq = np.asarray(dq, float).reshape(-1, 6)
 
     def _write(self, data: mujoco.MjData, g: int, pos, quat, rate: np.ndarray) -> None:
-        data.qpos[self._slide_qpos[g]] = pos - self._pos0[g]
+        data.qpos[self._slide_qpos[g]] = self._rot0[g].T @ (pos - self._pos0[g])
         q_joint = np.empty(4)
         mujoco.mju_mulQuat(q_joint, _conj(self._quat0[g]), quat)  # world = body0 * joint
         data.qpos[self._ball_qpos[g]] = q_joint
-        data.qvel[self._slide_dof[g]] = rate[:3]
+        data.qvel[self._slide_dof[g]] = self._rot0[g].T @ rate[:3]
         # A ball joint's velocity is the angular velocity in the body frame: R^T w.
         if rate[3:].any():
             rot = np.empty(9)

@@ -118,7 +118,6 @@ def _gripper_body(index: int, pos, quat) -> ET.Element:
     body.set("name", prefix)
     body.set("pos", _fmt(pos))
     body.set("quat", _fmt(quat))
-    del body.attrib["mocap"]
     body.set("gravcomp", "1")
     for el in body.iter():
         if el is not body and el.get("name"):
@@ -133,7 +132,7 @@ def _gripper_body(index: int, pos, quat) -> ET.Element:
 
 
 def build_mjcf(spec: SceneSpec) -> str:
-    """The MJCF text of ``spec`` with floating (mocap) grippers."""
+    """The MJCF text of ``spec`` with floating (kinematically driven) grippers."""
     mat = material_for(spec.object.kind, spec.object.material)
     root = ET.parse(assets.path("common", "scene_base.xml")).getroot()
     root.set("model", spec.name)

@@ -14,10 +14,14 @@ from typing import Literal
 
 import numpy as np
 
+from dirigid_suite.materials import material_for
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
 OBSTACLE_KINDS = ("halfspace", "box", "cylinder", "capsule", "sphere")
+# MJCF default classes of assets/mjcf/common/scene_base.xml (look and contact parameters).
+OBSTACLE_STYLES = ("obstacle", "table", "floor", "pole")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +57,8 @@ class Obstacle:
             )
         if any(s <= 0 for s in self.size):
             raise ValueError(f"obstacle {self.name!r}: sizes must be positive, got {self.size!r}")
+        if self.style not in OBSTACLE_STYLES:
+            raise ValueError(f"obstacle {self.name!r}: style {self.style!r} is not one of {OBSTACLE_STYLES}")
         if len(self.pos) != 3 or len(self.quat) != 4:
             raise ValueError(f"obstacle {self.name!r}: pos needs 3 values and quat 4 (wxyz)")
 
@@ -103,6 +109,11 @@ class ObjectSpec:
         return tuple(s / (c - 1) for s, c in zip(self.size, self.count, strict=True))
 
 
+def material_timestep(obj: ObjectSpec) -> float:
+    """Physics time step [s] of the object's material."""
+    return material_for(obj.kind, obj.material).timestep
+
+
 @dataclasses.dataclass(frozen=True)
 class GripperSpec:
     """One gripper: its initial pose and the object vertices it holds.
@@ -147,11 +158,17 @@ class GoalSpec:
     success_threshold: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.kind not in ("cover", "match", "none"):
+            raise ValueError(f"goal kind {self.kind!r} is not one of ('cover', 'match', 'none')")
         if self.kind != "none":
-            if self.targets is None or np.asarray(self.targets).ndim != 2:
-                raise ValueError("a cover or match goal needs (T, 3) target points")
-            object.__setattr__(self, "targets", np.asarray(self.targets, dtype=float))
-            self.targets.setflags(write=False)
+            targets = None if self.targets is None else np.array(self.targets, dtype=float)  # a copy
+            if targets is None or targets.ndim != 2 or targets.shape[1] != 3 or len(targets) == 0:
+                shape = None if targets is None else targets.shape
+                raise ValueError(f"a {self.kind} goal needs (T, 3) target points, got shape {shape}")
+            if not np.all(np.isfinite(targets)):
+                raise ValueError("goal targets must be finite")
+            targets.setflags(write=False)
+            object.__setattr__(self, "targets", targets)
         if self.kind == "match" and (
             self.correspondence is None or len(self.correspondence) != len(self.targets)
         ):
@@ -166,14 +183,20 @@ class Bounds:
     high: Vec3
     resolution: float = 0.025
 
+    def __post_init__(self) -> None:
+        low, high = np.asarray(self.low, float), np.asarray(self.high, float)
+        if low.shape != (3,) or high.shape != (3,) or not np.all(high > low):
+            raise ValueError(f"bounds need low < high in x, y and z, got low={self.low} high={self.high}")
+        if not self.resolution > 0:
+            raise ValueError(f"bounds resolution must be positive, got {self.resolution}")
+
 
 @dataclasses.dataclass(frozen=True)
 class SceneSpec:
     """A whole task scene.
 
     ``gamma_s``: stretching-detection ratio; ``d_max``: per-gripper step bound (norm of the 6-vector
-    command per control step); ``script``: scripted command for the model-accuracy tasks;
-    ``table``: whether obstacles named ``table*`` also get a visual table (they are ordinary boxes).
+    command per control step); ``script``: scripted command for the model-accuracy tasks.
     """
 
     name: str
@@ -190,7 +213,16 @@ class SceneSpec:
 
     def __post_init__(self) -> None:
         if not 1 <= len(self.grippers) <= 2:
-            raise ValueError("a scene has one or two grippers")
+            raise ValueError(f"a scene has one or two grippers, got {len(self.grippers)}")
+        gripper_names = [g.name for g in self.grippers]
+        if len(set(gripper_names)) != len(gripper_names):
+            raise ValueError(f"gripper names must be unique, got {gripper_names}")
+        steps = self.control_dt / material_timestep(self.object)
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(
+                f"control_dt {self.control_dt} s must be a whole number of physics steps "
+                f"({material_timestep(self.object)} s for this object)"
+            )
         n = self.object.num_points
         for g in self.grippers:
             bad = [i for i in g.grasped if not 0 <= i < n]

@@ -39,7 +39,8 @@ class TaskConfig:
     """Options of a task (defaults of every registered task).
 
     Attributes:
-        gripper: ``"floating"`` (mocap grippers, the paper's setting) or ``"iiwa"`` (two arms).
+        gripper: ``"floating"`` (free-floating grippers, the paper's setting) or ``"iiwa"`` (one
+            arm with a three-finger hand per gripper).
         time_limit_steps: episode length in control steps; ``None`` keeps the scene's.
         d_max: per-gripper step bound; ``None`` keeps the scene's. Actions are clipped to it.
         terminate_on_tear: end the episode when the object tears (off: keep running past it).

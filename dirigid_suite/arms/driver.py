@@ -134,7 +134,12 @@ class ArmGrippers:
         self._rot = np.stack([quat_to_rot(apply_rotation(_quat_of(r), w))
                               for r, w in zip(self._rot, dq[:, 3:], strict=True)])
         self._q_start = self.tracker.q_ref.copy()
+        measured = data.qpos[self.tracker._qadr]
         self.last_result = self.tracker.step(data, *self.targets())
+        # A tracker that fell too far behind restarts its reference from the measured joints:
+        # interpolate those arms from where they are, not from the abandoned reference.
+        lagging = np.abs(self._q_start - measured).max(axis=1) > self.tracker.config.resync_tolerance
+        self._q_start[lagging] = measured[lagging]
         self._q_end = self.last_result.q_ref
         self._v_end = (self._q_end - self._q_start) / self._dt
 

@@ -1,0 +1,54 @@
+"""Scene descriptions: validation of bad specs, and a user's scene built from one."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import dirigid_suite
+from dirigid_suite import rope
+from dirigid_suite.spec import Bounds, GoalSpec, Obstacle
+
+
+def test_bad_specs_name_what_is_valid():
+    with pytest.raises(ValueError, match=r"goal kind 'covr' is not one of"):
+        GoalSpec("covr", targets=np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"\(T, 3\) target points, got shape \(4, 2\)"):
+        GoalSpec("cover", targets=np.zeros((4, 2)))
+    with pytest.raises(ValueError, match=r"style 'Table' is not one of \('obstacle', 'table'"):
+        Obstacle("t", "box", (0, 0, 0), (1, 1, 1), style="Table")
+    with pytest.raises(ValueError, match="a box needs 3 size values"):
+        Obstacle("t", "box", (0, 0, 0), (1, 1))
+    with pytest.raises(ValueError, match="low < high"):
+        Bounds((0, 0, 1), (1, 1, 0))
+    spec = rope.wrapping_cylinder_scene()
+    with pytest.raises(ValueError, match="gripper names must be unique"):
+        spec.replace(grippers=(spec.grippers[0], dataclasses.replace(spec.grippers[1], name=spec.grippers[0].name)))
+    with pytest.raises(ValueError, match="whole number of physics steps"):
+        spec.replace(control_dt=0.011)
+    with pytest.raises(ValueError, match=r"outside 0\.\.29"):
+        spec.replace(grippers=(dataclasses.replace(spec.grippers[0], grasped=(0, 30)), spec.grippers[1]))
+
+
+def test_goal_copies_the_callers_targets():
+    targets = np.zeros((3, 3))
+    goal = GoalSpec("cover", targets=targets)
+    assert targets.flags.writeable and not goal.targets.flags.writeable
+    targets[:] = 1.0
+    assert not goal.targets.any()
+
+
+def test_a_rotated_gripper_moves_in_the_world_frame():
+    """A gripper that starts turned 90 deg about z still moves along world +x for a +x command."""
+    spec = rope.pull_turn_scene()
+    turned = dataclasses.replace(spec.grippers[0], quat=(np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)))
+    env = dirigid_suite.load_scene(spec.replace(grippers=(turned,)), random=0)
+    ts = env.reset()
+    start = ts.observation["gripper_pos"][0].copy()
+    for _ in range(5):
+        ts = env.step(np.array([0.002, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    body = env.physics.named.data.xpos["gripper0"]
+    np.testing.assert_allclose(ts.observation["gripper_pos"][0] - start, [0.01, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(body - start, [0.01, 0.0, 0.0], atol=1e-6)
