@@ -30,9 +30,9 @@ def clip_step(dq: np.ndarray, d_max: float) -> np.ndarray:
 def stretching_correction(points, edges, rest_lengths, gamma_s):
     """Per-point correction (P, 3) [m] and weight (P,) for edges stretched past ``gamma_s``.
 
-    For an edge (1, 2) longer than ``gamma_s`` times its rest length, with excess ``e``, node 1 moves
-    ``+0.5 e`` along the unit vector toward node 2 and node 2 the opposite; each node's weight
-    becomes ``max(weight, 2000 e)``.
+    For an edge (1, 2) longer than ``gamma_s`` times its rest length, with excess ``e``, node 1 gets
+    ``+0.5 e (p2 - p1)`` and node 2 the opposite (as in the authors' code: the edge vector, not its
+    direction); each node's weight becomes ``max(weight, 2000 e)``.
     """
     p1, p2 = points[edges[:, 0]], points[edges[:, 1]]
     vec = p2 - p1
@@ -42,7 +42,7 @@ def stretching_correction(points, edges, rest_lengths, gamma_s):
     weight = np.zeros(len(points))
     if over.any():
         e = (length - rest_lengths)[over]
-        step = 0.5 * e[:, None] * vec[over] / length[over, None]
+        step = 0.5 * e[:, None] * vec[over]
         np.add.at(corr, edges[over, 0], step)
         np.add.at(corr, edges[over, 1], -step)
         np.maximum.at(weight, edges[over, 0], 2000.0 * e)

@@ -200,13 +200,17 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         d_max: step bound (default ``scene.d_max``).
 
     When a gripper is already closer than ``l_c``, the collision row asks it to back off by at most
-    half a step bound, so that the set is never empty.
+    half a step bound, so that the step bound and the collision rows alone always leave a command
+    (the cones may still conflict with them: see :func:`controllers.projection.feasible_set`).
     """
     d_max = scene.d_max if d_max is None else d_max
     points = observation["points"]
     dist = np.asarray(observation["gripper_obstacle_distance"], float)
     normal = np.asarray(observation["gripper_obstacle_normal"], float)
     rhs = np.minimum(l_c - dist, 0.5 * d_max)
+    # A gripper touching its obstacle has no defined normal (zero): it may not be asked to back
+    # off along it, only to stay feasible at no motion.
+    rhs = np.where(np.linalg.norm(normal, axis=1) < 0.5, np.minimum(rhs, 0.0), rhs)
     active = float(observation["stretch_ratio"]) > scene.gamma_s
     cones = []
     if active:

@@ -8,9 +8,9 @@ Obstacle projection (Eq. 9) enters the NLP through each point's nearest obstacle
 plane (distance ``l_i``, normal ``n_i``): projecting onto a plane is ``dp + max(0, -dp.n - l) n``,
 exact for the table and first order for curved obstacles over one step. Each stretching cone enters
 as the pyramid inscribed in it (``cone_sides`` faces, linear rows like the collision rows): every
-command it admits satisfies the exact cone, and SQP converges in a few iterations, where a smoothed
-second-order cone made it zigzag along the cone's intersection with the step-bound ball for tens of
-iterations. The returned command is checked
+command it admits satisfies the exact cone, and the solver (IPOPT by default) converges in a few
+iterations, where a smoothed second-order cone made SQP zigzag along the cone's intersection with
+the step-bound ball until its iteration limit. The returned command is checked
 against the exact constraints and scored with the NumPy model; if the solver fails, the best
 feasible candidate (warm start, no motion) is sent and the failure counted.
 """
@@ -107,7 +107,8 @@ def solver_options(solver: str, max_iter: int, tol: float, verbose: bool = False
     """CasADi options of the NLP plugin ``solver``."""
     if solver == "ipopt":
         return {"ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.max_iter": max_iter, "ipopt.tol": tol, "ipopt.warm_start_init_point": "yes",
+                "ipopt.max_iter": max_iter, "ipopt.tol": tol, "ipopt.constr_viol_tol": 1e-8,
+                "ipopt.warm_start_init_point": "yes",
                 "ipopt.mu_strategy": "adaptive"}
     return {"print_time": False, "print_header": verbose, "print_iteration": verbose, "print_status": verbose,
             "max_iter": max_iter, "tol_pr": 1e-8, "tol_du": tol, "qpsol": "qrqp",
@@ -147,6 +148,7 @@ class DirigidController(Controller):
         cone_sides: int = 16
 
         def __post_init__(self) -> None:
+            super().__post_init__()
             if self.solver not in ("sqpmethod", "ipopt"):
                 raise ValueError(f"solver must be 'sqpmethod' or 'ipopt', got {self.solver!r}")
 
@@ -161,7 +163,7 @@ class DirigidController(Controller):
         self._lam_g = None
         self._failures = 0
 
-    def _parameters(self, problem: Problem, cons, observation: dict) -> np.ndarray:
+    def _parameters(self, problem: Problem, cons, observation: dict) -> tuple[int, int, np.ndarray]:
         """The NLP's parameter vector at this state: per-point matrix (column-major) then scene data."""
         st = problem.state
         points = observation["points"]
@@ -223,7 +225,11 @@ class DirigidController(Controller):
         if np.all(np.isfinite(x)):
             candidates.append(x if cons.feasible(x) else project(x, cons)[0])
         candidates += [warm, np.zeros_like(warm)]
-        candidates = [c for c in candidates if cons.feasible(c)] or [warm]
+        candidates = [c for c in candidates if cons.feasible(c)]
+        if not candidates:  # only when nothing is feasible: send no motion and say so
+            candidates = [np.zeros_like(warm)]
+            status = "no feasible command found; sent no motion"
+            self._failures += 1
         values = problem.objective_batch(np.array(candidates))
         best = int(np.argmin(values))
         dq = candidates[best]

@@ -36,6 +36,12 @@ class DirigidParams:
     s_s: float = 0.4
     l_c: float = 0.023
 
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.s_s < 1.0:
+            raise ValueError(f"s_s is the cosine of the cone's half-angle: 0 <= s_s < 1, got {self.s_s}")
+        if self.l_c < 0 or min(self.k_g, self.k_D, self.k_r) < 0:
+            raise ValueError("l_c, k_g, k_D and k_r must be non-negative")
+
 
 def gradient_descent(problem: Problem, constraints, start: np.ndarray, iterations: int, fd_step: float,
                      shrink: float, armijo: float, max_backtracks: int, tol: float):
@@ -58,7 +64,7 @@ def gradient_descent(problem: Problem, constraints, start: np.ndarray, iteration
             trial, ok = project(x - t * grad, constraints)
             if ok:
                 ft = problem.objective(trial)
-                if ft <= fx - armijo * grad @ (x - trial):
+                if ft < fx and ft <= fx - armijo * grad @ (x - trial):
                     improved = True
                     break
             t *= shrink
@@ -105,18 +111,22 @@ class DirigidPGDController(Controller):
         cons, warm, status = feasible_set(self._previous, build_constraints(self.scene, observation, cfg.l_c,
                                                                            cfg.s_s))
         # Start from the better of the previous command (warm start) and no motion, made feasible.
-        starts = [warm]
+        starts = [warm] if cons.feasible(warm) else []
         zero, ok = project(np.zeros_like(warm), cons)
         if ok:
             starts.append(zero)
+        if not starts:  # nothing feasible at all: send no motion and say so
+            starts = [np.zeros_like(warm)]
+            status = "no feasible command found; sent no motion"
         values = problem.objective_batch(np.array(starts))
         start = starts[int(np.argmin(values))]
         dq, fx, iters = gradient_descent(problem, cons, start, cfg.iterations, cfg.fd_step, cfg.shrink,
                                          cfg.armijo, cfg.max_backtracks, cfg.tol)
-        if not cons.feasible(dq):  # cannot happen unless the projection failed: never send it
+        if not cons.feasible(dq):  # only when nothing is feasible: never send an infeasible command
             self._failures += 1
             status = "no feasible command found; sent no motion"
             dq = np.zeros_like(dq)
+            fx = problem.objective(dq)
         self._previous = dq
         self.last_info = ControllerInfo(
             solve_time_s=time.perf_counter() - t0, objective=fx, model_evals=problem.evals, iterations=iters,

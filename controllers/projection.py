@@ -33,7 +33,7 @@ def _solve_qp(y: np.ndarray, a: np.ndarray, lower: np.ndarray, upper: np.ndarray
 def project(y: np.ndarray, constraints: ConstraintSet, sides: int = 8, rounds: int = 4) -> tuple[np.ndarray, bool]:
     """The point of the (inner-approximated) feasible set nearest to ``y`` ((6G,)).
 
-    Returns ``(x, ok)``; ``ok`` is False when no exactly feasible point was found (then ``x`` is
+    Returns ``(x, ok)``; ``ok`` is False when the (inner-approximated) set is empty (then ``x`` is
     the zero command, which satisfies the step bound and the cones).
     """
     y = np.asarray(y, float)
@@ -71,13 +71,37 @@ def project(y: np.ndarray, constraints: ConstraintSet, sides: int = 8, rounds: i
                 rows.append(cut[None])
                 lower.append(np.array([-np.inf]))
                 upper.append(np.array([d_max]))
-    c = x.reshape(num_g, 6).copy()
-    norms = np.linalg.norm(c, axis=1)
-    c *= np.where(norms > d_max, d_max / np.maximum(norms, 1e-300), 1.0)[:, None]
-    x = c.ravel()
-    if constraints.feasible(x, tol=1e-10):
-        return x, True
-    return np.zeros_like(y), constraints.feasible(np.zeros_like(y), tol=1e-10)
+    # The cut solution keeps every linear row (pyramids included) but may still leave a ball by a
+    # little. Step back toward a feasible anchor, the set's least-norm point, along the segment
+    # between them: the linear rows hold all along it (convexity), and the step stops exactly
+    # where the balls allow. (Scaling toward zero instead breaks a row that asks to back off.)
+    zero = np.zeros_like(y)
+    if not constraints.feasible(zero, tol=1e-10):
+        anchor = _solve_qp(zero, np.vstack(rows[:2]), np.concatenate(lower[:2]), np.concatenate(upper[:2]))
+    else:
+        anchor = zero
+    if anchor is None or not constraints.feasible(anchor, tol=1e-10):
+        # Rows act on one gripper each, so the least-norm point minimises every gripper's norm:
+        # if it leaves a ball, no point keeps them all.
+        return zero, False
+    if np.all(np.isfinite(x)):
+        x = anchor + _ball_step(anchor, x, num_g, d_max) * (x - anchor)
+        if constraints.feasible(x, tol=1e-10):
+            return x, True
+    return anchor, True
+
+
+def _ball_step(start: np.ndarray, end: np.ndarray, num_g: int, d_max: float) -> float:
+    """Largest t in [0, 1] with every gripper's ``|start + t (end - start)| <= d_max``; ``start``
+    inside the balls."""
+    a = start.reshape(num_g, 6)
+    d = (end - start).reshape(num_g, 6)
+    t = 1.0
+    for g in range(num_g):
+        dd, ad, aa = d[g] @ d[g], a[g] @ d[g], a[g] @ a[g]
+        if dd > 0 and (a[g] + d[g]) @ (a[g] + d[g]) > d_max**2:
+            t = min(t, (-ad + np.sqrt(max(ad * ad - dd * (aa - d_max**2), 0.0))) / dd)
+    return max(0.0, t * (1.0 - 1e-12))
 
 
 def outer_infeasible(constraints: ConstraintSet, sides: int = 16) -> bool:

@@ -53,9 +53,9 @@ def _load() -> None:
     global _loaded
     if _loaded:
         return
-    _loaded = True
     for module in _BUILTIN_MODULES:
         importlib.import_module(module)
+    _loaded = True  # the built-ins are in; a broken plugin raises below, on every call, until fixed
     load_plugins()
 
 
@@ -70,10 +70,10 @@ def load_plugins() -> tuple[str, ...]:
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         try:
             obj = ep.load()
-        except Exception as exc:  # a broken plugin must not hide the built-in controllers
+        except Exception as exc:  # name the plugin that broke, not just the import error
             raise ImportError(f"controller plugin {ep.name!r} ({ep.value}) failed to load: {exc}") from exc
-        if isinstance(obj, type) and ep.name not in _REGISTRY:
-            register(ep.name)(obj)
+        if isinstance(obj, type) and _REGISTRY.get(ep.name) is not obj:
+            register(ep.name)(obj)  # raises on a name already taken by another controller
         names.append(ep.name)
     return tuple(names)
 

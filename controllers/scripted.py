@@ -23,9 +23,9 @@ class ScriptedController(Controller):
         repeat: bool = False  # start the script again after its last segment instead of stopping
 
     def reset(self, scene) -> None:
-        super().reset(scene)
-        if not scene.script:
+        if not scene.script:  # before touching any state: a failed reset must not keep an old script
             raise ValueError(f"scene {scene.spec.name!r} has no script; the scripted controller needs one")
+        super().reset(scene)
         self._commands = np.concatenate(
             [np.tile(np.asarray(seg.dq, float), (seg.steps, 1)) for seg in scene.script]
         )

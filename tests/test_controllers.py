@@ -9,7 +9,8 @@ import pytest
 
 import controllers
 import dirigid_suite
-from controllers.constraints import build_constraints, inscribed_pyramid
+from controllers.benchmark import stretching_correction
+from controllers.constraints import build_constraints, circumscribed_pyramid, inscribed_pyramid
 from controllers.models import DirectionalRigidity
 from controllers.problem import Problem
 from controllers.projection import outer_infeasible
@@ -54,10 +55,14 @@ def test_every_command_satisfies_the_exact_constraints(case):
     scene, states = _states(*case)
     rng = np.random.default_rng(4)
     for name in ("dirigid", "dirigid_pgd"):
+        # One controller per variant, kept along the states: its warm start is the last command.
+        ctrls = {}
         for obs in states:
             for cone_on, near, o in _variants(scene, obs, rng):
-                ctrl = controllers.make(name)
-                ctrl.reset(scene)
+                if (cone_on, near) not in ctrls:
+                    ctrls[cone_on, near] = controllers.make(name)
+                    ctrls[cone_on, near].reset(scene)
+                ctrl = ctrls[cone_on, near]
                 dq = ctrl(o)
                 cons = build_constraints(scene, o, L_C, S_S)
                 assert np.all(np.isfinite(dq))
@@ -67,7 +72,35 @@ def test_every_command_satisfies_the_exact_constraints(case):
                     assert outer_infeasible(cons)
                     cons = cons.without_cones()
                 viol = cons.violation(dq)
-                assert viol.max() <= 1e-6, f"{name} cone={cone_on} near={near}: violation {viol}"
+                assert viol.max() <= 1e-9, f"{name} cone={cone_on} near={near}: violation {viol}"
+
+
+def test_benchmark_stretching_correction_pulls_overstretched_edges_together():
+    points = np.array([[0.0, 0, 0], [0.03, 0, 0], [0.05, 0, 0]])  # first edge 50% long, second at rest
+    edges = np.array([[0, 1], [1, 2]])
+    corr, weight = stretching_correction(points, edges, np.array([0.02, 0.02]), gamma_s=1.1)
+    e = 0.01
+    np.testing.assert_allclose(corr[0], 0.5 * e * (points[1] - points[0]))  # the authors' edge vector
+    np.testing.assert_allclose(corr[1], -0.5 * e * (points[1] - points[0]))
+    np.testing.assert_allclose(corr[2], 0.0)
+    np.testing.assert_allclose(weight, [2000 * e, 2000 * e, 0.0])
+
+
+def test_benchmark_backs_a_gripper_off_an_obstacle_it_touches():
+    scene, states = _states("rope", "wrapping_cylinder")
+    obs = dict(states[0])
+    n = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    obs["gripper_obstacle_normal"] = n
+    obs["gripper_obstacle_distance"] = np.array([0.004, 0.004])  # inside the severity-1 range
+    obs["gripper_obstacle_point"] = obs["gripper_pos"].copy()
+    ctrl = controllers.make("benchmark")
+    ctrl.reset(scene)
+    dq = ctrl(obs).reshape(-1, 6)
+    for g in range(scene.num_grippers):
+        # Full severity: the translation is straight away from the obstacle (the task's own motion
+        # survives only in the null space: here the rotation), then the step bound clips the whole.
+        dx = dq[g, :3]
+        assert n[g] @ dx > 0.5 * scene.d_max and n[g] @ dx / np.linalg.norm(dx) > 0.999
 
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{d}.{t}" for d, t in CASES])
@@ -133,6 +166,9 @@ def test_inscribed_pyramid_lies_inside_the_cone():
     assert inside.sum() > 100
     vin = v[inside]
     assert np.all(vin @ axis >= S_S * np.linalg.norm(vin, axis=1) - 1e-12)
+    # The circumscribed pyramid holds the whole cone (the tests' oracle for infeasible states).
+    in_cone = v[v @ axis >= S_S * np.linalg.norm(v, axis=1)]
+    assert len(in_cone) > 100 and np.all(in_cone @ circumscribed_pyramid(axis, S_S, 8).T >= -1e-12)
 
 
 @pytest.mark.parametrize("task", dirigid_suite.ALL_TASKS, ids=[f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS])
@@ -179,8 +215,9 @@ def test_arm_mode_adds_a_collision_row_per_link_and_commands_keep_them():
             num_links = obs["link_obstacle_distance"].shape[1]
             assert cons.link_rows.shape == (scene.num_grippers * num_links, 6 * scene.num_grippers)
             if "cones relaxed" in ctrl.last_info.status:
+                assert outer_infeasible(cons)
                 cons = cons.without_cones()
-            assert cons.violation(dq).max() <= 1e-6, name
+            assert cons.violation(dq).max() <= 1e-9, name
             # The same rows, written directly from the task's per-link data.
             for g in range(scene.num_grippers):
                 motion = obs["link_command_jacobian"][g] @ dq[6 * g : 6 * g + 6]  # (L, 3)

@@ -630,3 +630,19 @@ def test_state_project_and_obstacle_type(rng):
         state.project(free[:, :5])
     with pytest.raises(TypeError):
         model.prepare(*args, obstacles=list(obstacles.obstacles))
+
+
+def test_diminishing_jacobian_matches_its_definition_point_by_point(rng):
+    """J built independently: block (i, g) = [exp(-k_t rho) I, -exp(-k_r rho) [p_i - x_g]x]."""
+    points, rho, grasped, pos, rot = rope_state(rng)
+    model = DiminishingRigidity(k_t=7.0, k_r=12.0)
+    jac = model.jacobian(points, rho, grasped, pos, rot)
+    expected = np.zeros((3 * len(points), 6 * len(grasped)))
+    for i, p in enumerate(points):
+        for g, held in enumerate(grasped):
+            rho_ig = rho[i, held].min()
+            r = p - pos[g]
+            skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+            expected[3 * i : 3 * i + 3, 6 * g : 6 * g + 3] = np.exp(-7.0 * rho_ig) * np.eye(3)
+            expected[3 * i : 3 * i + 3, 6 * g + 3 : 6 * g + 6] = -np.exp(-12.0 * rho_ig) * skew
+    np.testing.assert_allclose(jac, expected, atol=1e-14)
