@@ -12,23 +12,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from dirigid_suite.transforms import quat_to_rot
 
-def quat_to_rot(quat: np.ndarray) -> np.ndarray:
-    """(..., 4) wxyz unit quaternions -> (..., 3, 3) rotation matrices."""
-    q = np.asarray(quat, dtype=float)
-    q = q / np.sqrt(np.einsum("...k,...k->...", q, q))[..., None]
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty(q.shape[:-1] + (3, 3))
-    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    out[..., 0, 1] = 2 * (x * y - z * w)
-    out[..., 0, 2] = 2 * (x * z + y * w)
-    out[..., 1, 0] = 2 * (x * y + z * w)
-    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    out[..., 1, 2] = 2 * (y * z - x * w)
-    out[..., 2, 0] = 2 * (x * z - y * w)
-    out[..., 2, 1] = 2 * (y * z + x * w)
-    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
+__all__ = ["FloatingGrippers", "apply_rotation", "quat_to_rot", "rotvec_quat"]
 
 
 def rotvec_quat(rotvec: np.ndarray) -> np.ndarray:
@@ -97,6 +83,7 @@ class FloatingGrippers:
         self._quat = self._quat0.copy()
         self._start_pos, self._start_quat = self._pos.copy(), self._quat.copy()
         self._dq = np.zeros((len(self._pos), 6))
+        self._rate = np.zeros_like(self._dq)
 
     def pose(self, data: mujoco.MjData | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Gripper origins (G, 3) [m] and orientations (G, 4) wxyz (copies)."""
@@ -106,6 +93,7 @@ class FloatingGrippers:
         """Start executing the (6G,) command ``dq`` from the current pose."""
         self._start_pos, self._start_quat = self._pos.copy(), self._quat.copy()
         self._dq = np.asarray(dq, float).reshape(-1, 6)
+        self._rate = self._dq / self._dt
 
     def _write(self, data: mujoco.MjData, g: int, pos, quat, rate: np.ndarray) -> None:
         data.qpos[self._slide_qpos[g]] = self._rot0[g].T @ (pos - self._pos0[g])
@@ -129,7 +117,7 @@ class FloatingGrippers:
     def substep(self, data: mujoco.MjData, k: int, n: int) -> None:
         """Set the state at the start of substep ``k`` (0-based) of ``n``; ``mj_step`` then moves the
         grippers to where substep ``k + 1`` starts."""
-        rate = self._dq / self._dt
+        rate = self._rate
         f = k / n
         for g in range(len(self._pos)):
             pos = self._start_pos[g] + f * self._dq[g, :3]
@@ -138,7 +126,7 @@ class FloatingGrippers:
 
     def end_step(self, data: mujoco.MjData) -> None:
         """Snap the joints to the exact commanded end pose (removing integration round-off)."""
-        rate = self._dq / self._dt
+        rate = self._rate
         for g in range(len(self._pos)):
             self._pos[g] = self._start_pos[g] + self._dq[g, :3]
             self._quat[g] = apply_rotation(self._start_quat[g], self._dq[g, 3:])

@@ -89,11 +89,7 @@ def _render_mujoco(env, view, lookat, size) -> np.ndarray:
 
 def _obstacle_outline(ob, n: int = 24) -> list[np.ndarray]:
     """Polylines (k, 3) outlining an obstacle (world frame); nothing for half-spaces."""
-    q = np.asarray(ob.quat, float)
-    w, x, y, z = q / np.linalg.norm(q)
-    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    rot = ob.rotation()
     a = np.linspace(0, 2 * np.pi, n)
     lines = []
     if ob.kind == "box":

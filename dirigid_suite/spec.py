@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 
 from dirigid_suite.materials import material_for
+from dirigid_suite.transforms import quat_to_rot
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -64,14 +65,7 @@ class Obstacle:
 
     def rotation(self) -> np.ndarray:
         """(3, 3) rotation matrix of the obstacle frame in the world frame."""
-        w, x, y, z = np.asarray(self.quat, dtype=float) / np.linalg.norm(self.quat)
-        return np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-            ]
-        )
+        return quat_to_rot(self.quat)
 
 
 @dataclasses.dataclass(frozen=True)

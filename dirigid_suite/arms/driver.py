@@ -53,7 +53,6 @@ class ArmGrippers:
         self.units = tuple(unit_names(f"arm{g}_") for g in range(g_count))
         self.layout = arm_layout(spec)
         self._model = model
-        self._substeps = int(round(spec.control_dt / model.opt.timestep))
         # The servo targets are interpolated over the substeps (see substep()), so the tracker's own
         # correction for a target held over the whole step is off; the lead that remains is the
         # servo's velocity feed-forward, (kv + damping) / kp.
