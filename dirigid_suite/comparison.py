@@ -151,7 +151,21 @@ def compare(controllers: Sequence[str], tasks: Sequence[str], seeds: Sequence[in
     csv_path = out / "results.csv"
     done = {}
     if resume and csv_path.exists():
-        done = {(r["task"], r["controller"], int(r["seed"])): r for r in read_results(csv_path) if not r["error"]}
+        # Only rows of the same kind of episode (gripper mode, step limit) count as done; rows that
+        # failed are dropped from the file, their episodes run again.
+        previous = read_results(csv_path)
+        def same_kind(r: dict) -> bool:
+            limit = None if r["max_steps"] in ("", None) else int(r["max_steps"])
+            return r["gripper"] == gripper and limit == (None if steps is None else int(steps))
+
+        same = [r for r in previous if same_kind(r)]
+        done = {(r["task"], r["controller"], int(r["seed"])): r for r in same if not r["error"]}
+        with open(csv_path, "w", newline="") as f:
+            writer = csv.DictWriter(f, RESULT_FIELDS)
+            writer.writeheader()
+            for r in previous:
+                if not r["error"]:
+                    writer.writerow({k: r.get(k, "") for k in RESULT_FIELDS})
     else:
         with open(csv_path, "w", newline="") as f:
             csv.DictWriter(f, RESULT_FIELDS).writeheader()

@@ -153,3 +153,14 @@ def test_reproduce_says_what_it_skipped(tmp_path, monkeypatch):
     assert not failed
     assert "`dirigid_suite.model_error` is not available" in text
     assert "Controller comparison (Tables I, II; Fig. 7-9): needs" in text
+
+
+def test_resume_reruns_episodes_of_another_kind(tmp_path):
+    """Rows of a different step limit are kept in the file but do not count as done."""
+    out = tmp_path / "cmp"
+    args = ["compare", "--controllers", "zero", "--tasks", "rope.pull_turn", "--seeds", "0", "--out", str(out)]
+    assert main(args + ["--steps", "2"]) == 0
+    assert main(args + ["--steps", "3", "--resume"]) == 0
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(float(r["steps"]) for r in rows) == [2.0, 3.0]
