@@ -103,13 +103,39 @@ def _write_json(data: dict, path: pathlib.Path) -> dict:
     return data
 
 
-def _pyplot():
-    import matplotlib
+class _Figures:
+    """The few pyplot calls the figures use, on matplotlib's object API.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Library code must not switch the process's plotting backend (``matplotlib.use``) under a user's
+    notebook: a :class:`matplotlib.figure.Figure` renders to files without pyplot or a backend.
+    """
 
-    return plt
+    @staticmethod
+    def subplots(*args, figsize=None, layout=None, **kwargs):
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize, layout=layout)
+        return fig, fig.subplots(*args, **kwargs)
+
+    @staticmethod
+    def figure(figsize=None, dpi=None):
+        from matplotlib.figure import Figure
+
+        return Figure(figsize=figsize, dpi=dpi)
+
+    @staticmethod
+    def imsave(path, image) -> None:
+        import matplotlib.image
+
+        matplotlib.image.imsave(path, image)
+
+    @staticmethod
+    def close(fig) -> None:
+        """Nothing to release: the figure is not registered with pyplot."""
+
+
+def _pyplot() -> _Figures:
+    return _Figures()
 
 
 class Watched:
