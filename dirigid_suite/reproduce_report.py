@@ -9,16 +9,16 @@ from collections.abc import Sequence
 
 from dirigid_suite.comparison import split_task, summarise
 from dirigid_suite.comparison_plots import _figure
+from dirigid_suite.paper_timing import PAPER_MODEL_EVALS, PAPER_TABLE_I_S
 
 # Table I of the paper: mean time of one controller call [ms] (i7-8700K), benchmark (BM) and the
-# paper's method (NM, its projected-gradient optimiser). Table II, bottom row: model evaluations per
-# call of NM.
+# paper's method (NM, its projected-gradient optimiser); Table II, bottom row: model evaluations per
+# call of NM. One copy of the numbers, in paper_timing.
 PAPER_TABLE_I_MS = {
-    "rope.wrapping_cylinder": (5.5, 34.2), "rope.matching_zig_path": (5.4, 83.4),
-    "cloth.passing_single_pole": (15.3, 236.3), "cloth.covering_two_cylinders": (3.7, 100.8),
+    task: (round(1e3 * PAPER_TABLE_I_S["benchmark"][task], 6), round(1e3 * PAPER_TABLE_I_S["new_method"][task], 6))
+    for task in PAPER_TABLE_I_S["benchmark"]
 }
-PAPER_EVALS = {"rope.wrapping_cylinder": 50.72, "rope.matching_zig_path": 143.5,
-               "cloth.passing_single_pole": 83.81, "cloth.covering_two_cylinders": 63.32}
+PAPER_EVALS = PAPER_MODEL_EVALS
 # Fig. 4 / 5 are qualitative: the new model's error is lower while pulling, comparable while turning.
 PAPER_MODEL_ACCURACY = {"pull": "lower", "turn": "comparable", "pull back": "lower"}
 
