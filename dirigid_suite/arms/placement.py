@@ -127,12 +127,29 @@ def default_layout(spec: SceneSpec) -> ArmLayout:
 
 
 def arm_layout(spec: SceneSpec) -> ArmLayout:
-    """The layout of ``spec``: its row of :data:`LAYOUTS`, or :func:`default_layout`."""
-    layout = LAYOUTS.get(spec.name) or default_layout(spec)
+    """The layout of ``spec``: its row of :data:`LAYOUTS` when ``spec`` is that registered scene
+    (same name and gripper start poses), otherwise :func:`default_layout`.
+
+    A user's variant of a registered scene (``spec.replace(grippers=...)``) keeps the name but may
+    start its grippers elsewhere: the registered bases would not fit it.
+    """
+    layout = LAYOUTS.get(spec.name) if _is_registered(spec) else None
+    layout = layout or default_layout(spec)
     if len(layout.bases) != len(spec.grippers):
         raise ValueError(f"{spec.name}: {len(layout.bases)} arm bases for {len(spec.grippers)} grippers")
     return layout
 
+
+
+def _is_registered(spec: SceneSpec) -> bool:
+    from dirigid_suite import cloth, rope  # the registered scenes (loaded on demand: no cycle)
+
+    domain, _, task = spec.name.partition(".")
+    scenes = {"rope": rope.SCENES, "cloth": cloth.SCENES}.get(domain, {})
+    if task not in scenes:
+        return False
+    registered = scenes[task]()
+    return [(g.pos, g.quat) for g in registered.grippers] == [(g.pos, g.quat) for g in spec.grippers]
 
 
 def workspace_targets(spec: SceneSpec, every: int = 10) -> list[tuple[np.ndarray, np.ndarray]]:
