@@ -18,7 +18,6 @@ interleaved call by call with the model timings.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
 import sys
@@ -30,6 +29,7 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from bench_io import write_results  # noqa: E402  (tools/ is the script's own folder)
 
 import dirigid_suite  # noqa: E402
 from controllers.models import DiminishingRigidity, DirectionalRigidity  # noqa: E402
@@ -179,12 +179,8 @@ def main(argv=None) -> int:
         sys.stderr.write(f"bench_models: {name} ...\n")
         results[name] = bench_task(*name.split("."), args.reps, args.seed)
     meta = {"reps": args.reps, "seed": args.seed, "small_action_per_gripper": list(SMALL_ACTION),
-            "motion_steps_before_moving_state": MOTION_STEPS, "batch_candidates": BATCH, "unit": "µs",
-            "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
-            "load_average_1_5_15min": list(os.getloadavg()), "cpu_count": os.cpu_count()}
-    (args.out / "bench_models.json").write_text(json.dumps({"config": meta, "tasks": results}, indent=1))
-    print(table(results))
-    print(f"wrote {args.out / 'bench_models.json'}")
+            "motion_steps_before_moving_state": MOTION_STEPS, "batch_candidates": BATCH, "unit": "µs"}
+    write_results(args.out, "bench_models.json", meta, results, table(results))
     return 0
 
 

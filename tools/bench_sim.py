@@ -13,7 +13,6 @@ real time, cloth >= 1x.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
 import sys
@@ -24,6 +23,7 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from bench_io import write_results  # noqa: E402  (tools/ is the script's own folder)
 
 import dirigid_suite  # noqa: E402
 
@@ -166,11 +166,8 @@ def main(argv=None) -> int:
             sys.stderr.write(f"bench_sim: {name} ({mode}) ...\n")
             results[name][mode] = bench(domain, task, mode, args.steps, args.seed)
     meta = {"steps": args.steps, "seed": args.seed, "action_std_fraction_of_d_max": ACTION_SCALE,
-            "goals_rtf": GOALS, "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
-            "load_average_1_5_15min": list(os.getloadavg()), "cpu_count": os.cpu_count()}
-    (args.out / "bench_sim.json").write_text(json.dumps({"config": meta, "tasks": results}, indent=1))
-    print(table(results))
-    print(f"wrote {args.out / 'bench_sim.json'}")
+            "goals_rtf": GOALS}
+    write_results(args.out, "bench_sim.json", meta, results, table(results))
     return 0
 
 
