@@ -27,11 +27,11 @@ class Problem:
         delta: (P, 3) desired displacement [m]; weight: (P,) its weights.
     """
 
-    def __init__(self, scene, observation: dict, model: DirectionalRigidity, project: bool = True):
+    def __init__(self, scene, observation: dict, model: DirectionalRigidity):
         self.scene = scene
         self.state = model.prepare(
             observation["points"], scene.rest_geodesic, scene.grasped, observation["gripper_pos"],
-            gripper_rotations(observation), obstacles=scene.obstacle_set if project and scene.obstacles else None,
+            gripper_rotations(observation), obstacles=scene.obstacle_set if scene.obstacles else None,
         )
         self.gripper_pos = np.asarray(observation["gripper_pos"], float)
         self.delta = np.asarray(observation["desired_delta"], float)

@@ -22,6 +22,7 @@ import numpy as np
 
 import controllers
 import dirigid_suite
+from dirigid_suite.recording_config import _jsonable
 from dirigid_suite.rollout import run_episode
 
 STRETCH_TASKS = (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole"))
@@ -81,19 +82,18 @@ def _log(msg: str) -> None:
 
 
 def _clean(x):
-    """JSON-safe copy: numpy scalars and arrays to Python, non-finite floats to ``None``."""
+    """JSON-safe copy (:func:`~dirigid_suite.recording_config._jsonable`) with non-finite floats as
+    ``None``, which strict JSON readers accept."""
+    return _finite_or_none(_jsonable(x))
+
+
+def _finite_or_none(x):
     if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
+        return {k: _finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite_or_none(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
     return x
 
 
@@ -143,10 +143,10 @@ class Watched:
     it saw, whether a stretching cone was in its problem and whether one was binding, and its status.
     ``on_reset`` runs right after the episode's reset (the start frame is taken there)."""
 
-    def __init__(self, inner, scene_gamma_s: float | None = None, on_reset=None):
+    def __init__(self, inner, on_reset=None):
         self.inner, self.on_reset = inner, on_reset
         self.gamma_seen, self.cone_binding, self.statuses = [], [], []
-        self.gamma_s = scene_gamma_s
+        self.gamma_s = None  # the scene's, from reset()
 
     @property
     def name(self) -> str:

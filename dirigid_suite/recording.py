@@ -85,7 +85,7 @@ class Recorder:
         # No wall-clock or log-call counters: the recording depends on the rollout only.
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)
-        self.rec.save(self.path, default_blueprint=default_blueprint(names))
+        self.rec.save(self.path, default_blueprint=default_blueprint())
         self.rec.send_recording_name(
             f"{self.config['task']} / {self.config['controller']}"
             + (f" / seed {self.config['seed']}" if "seed" in self.config else "")

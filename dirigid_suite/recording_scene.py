@@ -14,7 +14,7 @@ _GRIPPER_HALF = 0.012  # [m]
 _CONE_LENGTH = 0.05  # [m] drawn length of a stretching cone
 
 
-def default_blueprint(gripper_names) -> rrb.Blueprint:
+def default_blueprint() -> rrb.Blueprint:
     """The layout sent with every recording: the 3D scene beside the metric plots."""
     plots = rrb.Tabs(
         rrb.TimeSeriesView(name="stretch", origin="/metrics",

@@ -285,7 +285,13 @@ class DeformableTask(base.Task):
         pos, quat = self.grippers.pose(d)
         desired = self.goal(points)
         strain = metrics.edge_strain(points, self._edges, self._rest_edge)
-        dist, normal, witness = self._gripper_obstacle(physics)
+        arm_mode = self.config.gripper != "floating"
+        if arm_mode:
+            # The hand is the arms' last link: its row of the per-link query is the gripper's.
+            links = self.grippers.link_obstacles(d)
+            dist, normal, witness = links.distance[:, -1], links.normal[:, -1], links.point[:, -1]
+        else:
+            dist, normal, witness = self._gripper_obstacle(physics)
         penetration = self.scene.obstacle_set.penetration(points) if self.scene.obstacles else np.zeros(1)
         self._last = {
             "points": points,
@@ -295,8 +301,8 @@ class DeformableTask(base.Task):
             "desired_delta": desired.delta,
             "desired_weight": desired.weight,
             "stretch_ratio": np.float64(self._stretch(points)),
-            "max_edge_strain": np.float64(strain.max()),
-            "torn": np.bool_(strain.max() > self.scene.tear_strain),
+            "max_edge_strain": np.float64(max_strain := strain.max()),
+            "torn": np.bool_(max_strain > self.scene.tear_strain),
             "task_error": np.float64(desired.task_error),
             "max_penetration": np.float64(penetration.max()),
             "gripper_obstacle_distance": dist,
@@ -304,8 +310,7 @@ class DeformableTask(base.Task):
             "gripper_obstacle_point": witness,
             "unstable": np.bool_(self.unstable),
         }
-        if self.config.gripper != "floating":
-            links = self.grippers.link_obstacles(d)
+        if arm_mode:
             self._last.update(
                 joint_positions=self.grippers.joint_positions(d),
                 tracking_error=self.grippers.tracking_error(d),

@@ -50,8 +50,8 @@ class ArmLayout:
 
     def hand_offsets(self) -> np.ndarray:
         """(G, 3, 3) grasp-site frame in each gripper frame: ``R_OFF R_z(hand_yaw)``."""
-        yaws = np.deg2rad(self.hand_yaw if self.hand_yaw is not None else (0.0,) * len(self.bases))
-        return np.stack([R_OFF @ quat_to_rot(np.array(_yaw(np.rad2deg(a)))) for a in yaws])
+        yaws = self.hand_yaw if self.hand_yaw is not None else (0.0,) * len(self.bases)
+        return np.stack([R_OFF @ quat_to_rot(np.array(_yaw(a))) for a in yaws])
 
 
 # One row per registered task. Bases stand at table-top height (rope tasks, pull-turn tasks) or
