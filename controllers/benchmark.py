@@ -2,7 +2,9 @@
 
 Weighted damped least squares on the diminishing-rigidity Jacobian toward the desired motion plus a
 stretching-correction term, clipped to the step bound, with obstacle avoidance by null-space
-projection.
+projection. The answer is clamped into the step set shared by every controller
+(:class:`dirigid_suite.step_bound.StepBound`: the authors' ``ClampGripperPoseDeltas`` in their
+rotation-weighted step norm, after capping rotation at the wrist-speed bound).
 """
 
 from __future__ import annotations
@@ -17,14 +19,6 @@ from controllers.constraints import point_motion_map
 from controllers.models import DiminishingRigidity
 from controllers.problem import gripper_rotations
 from controllers.registry import register
-
-
-def clip_step(dq: np.ndarray, d_max: float) -> np.ndarray:
-    """Scale each gripper's 6-vector down to norm ``d_max`` if it is longer."""
-    c = np.asarray(dq, float).reshape(-1, 6).copy()
-    norms = np.linalg.norm(c, axis=1)
-    c *= np.where(norms > d_max, d_max / np.maximum(norms, 1e-300), 1.0)[:, None]
-    return c.ravel()
 
 
 def stretching_correction(points, edges, rest_lengths, gamma_s):
@@ -103,7 +97,7 @@ class BenchmarkController(Controller):
         lam_min = float(np.linalg.eigvalsh(a)[0])
         if lam_min < self.config.lambda_floor:
             a = a + (self.config.lambda_target - lam_min) * np.eye(len(a))
-        dq = clip_step(np.linalg.solve(a, jtw @ delta.ravel()), scene.d_max)
+        dq = scene.step_bound.clip(np.linalg.solve(a, jtw @ delta.ravel()))
         dq = self._avoid_obstacles(dq, observation)
         self.last_info = ControllerInfo(solve_time_s=time.perf_counter() - t0, model_evals=1, iterations=1,
                                         objective=float(np.sum(wr * (jac @ dq - delta.ravel()) ** 2)))
@@ -112,7 +106,8 @@ class BenchmarkController(Controller):
     def _avoid_obstacles(self, dq: np.ndarray, observation: dict) -> np.ndarray:
         """Blend toward motion away from the nearest obstacle as it gets close (null-space projection)."""
         c = dq.reshape(-1, 6).copy()
-        d_max = self.scene.d_max
+        step = self.scene.step_bound
+        d_max = step.d_max
         for g in range(len(c)):
             dist = float(observation["gripper_obstacle_distance"][g])
             n = np.asarray(observation["gripper_obstacle_normal"][g], float)
@@ -124,7 +119,7 @@ class BenchmarkController(Controller):
             jc = point_motion_map(observation["gripper_obstacle_point"][g] - observation["gripper_pos"][g])
             pinv = np.linalg.pinv(jc)
             v_avoid = pinv @ n
-            v_avoid *= d_max / max(np.linalg.norm(v_avoid), 1e-300)
+            v_avoid *= d_max / max(float(step.norms(v_avoid)[0]), 1e-300)  # a whole step in the step norm
             null = np.eye(6) - pinv @ jc
             c[g] = severity * (v_avoid + null @ c[g]) + (1.0 - severity) * c[g]
-        return clip_step(c.ravel(), d_max)
+        return step.clip(c.ravel())

@@ -1,6 +1,7 @@
 """The constraints of the paper's Eq. 1, at one state.
 
-- step bound: ``|dq_g|_2 <= D_max`` per gripper (6-vector);
+- step bound, per gripper: the authors' weighted step norm ``|[dx_g, w dth_g]| <= D_max`` and a
+  wrist-speed bound ``|dth_g| <= max_rotation`` (:class:`dirigid_suite.step_bound.StepBound`);
 - collision (Eq. 10, linearised): ``l_g + n_g . dx_g >= l_c`` with ``l_g`` the distance of gripper
   ``g``'s geometry to its nearest obstacle and ``n_g`` the normal from that obstacle toward it;
 - stretching cone (Eq. 12-13), when ``gamma > gamma_s``: ``u_gk . v_g >= s_s |v_g|`` for all
@@ -20,6 +21,8 @@ import functools
 
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
+
+from dirigid_suite.step_bound import StepBound
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -55,7 +58,7 @@ class ConstraintSet:
 
     Attributes:
         num_grippers: G.
-        d_max: step bound per gripper.
+        step: the per-gripper step bound (weighted norm and rotation bound).
         collision_normal: (G, 3) unit normals ``n_g``; collision_rhs: (G,) ``b_g`` in ``n_g . dx_g >= b_g``.
         cones: the active stretching cones (empty when ``gamma <= gamma_s``).
         stretching_active: whether ``gamma > gamma_s``.
@@ -64,13 +67,18 @@ class ConstraintSet:
     """
 
     num_grippers: int
-    d_max: float
+    step: StepBound
     collision_normal: np.ndarray
     collision_rhs: np.ndarray
     cones: tuple[Cone, ...]
     stretching_active: bool
     link_rows: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
     link_rhs: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def d_max(self) -> float:
+        """The bound on each gripper's weighted step norm [m]."""
+        return self.step.d_max
 
     def linear_rows(self) -> tuple[np.ndarray, np.ndarray]:
         """Every linear row ``A dq >= b``: the gripper collision rows, then the link rows."""
@@ -83,9 +91,10 @@ class ConstraintSet:
         return a, self.collision_rhs.copy()
 
     def violation(self, dq: np.ndarray) -> np.ndarray:
-        """(G*(2) + cones,) non-negative violations of every exact constraint (0 = satisfied)."""
+        """(2G + G + links + cones,) non-negative violations of every exact constraint (0 = satisfied):
+        step norms, rotation bounds, collision rows, link rows, cones."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        step = np.maximum(np.linalg.norm(c, axis=1) - self.d_max, 0.0)
+        step = self.step.violation(c)
         coll = np.maximum(self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3]), 0.0)
         if len(self.link_rhs):
             coll = np.concatenate([coll, np.maximum(self.link_rhs - self.link_rows @ c.ravel(), 0.0)])
@@ -101,7 +110,9 @@ class ConstraintSet:
     def active(self, dq: np.ndarray, tol: float = 1e-7) -> tuple[str, ...]:
         """Names of the constraints active (tight within ``tol``) at ``dq``."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        names = [f"step{g}" for g in range(self.num_grippers) if np.linalg.norm(c[g]) >= self.d_max - tol]
+        norms, rots = self.step.norms(c), self.step.rotations(c)
+        names = [f"step{g}" for g in range(self.num_grippers) if norms[g] >= self.d_max - tol]
+        names += [f"rotation{g}" for g in range(self.num_grippers) if rots[g] >= self.step.max_rotation - tol]
         slack = np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs
         names += [f"collision{g}" for g in range(self.num_grippers) if slack[g] <= tol]
         if len(self.link_rhs):
@@ -189,7 +200,7 @@ def _stretch_anchors(scene) -> tuple[tuple[int, int, int, int], ...]:
 
 
 def build_constraints(scene, observation: dict, l_c: float, s_s: float,
-                      d_max: float | None = None) -> ConstraintSet:
+                      step: StepBound | None = None) -> ConstraintSet:
     """The constraints of §5 at ``observation``.
 
     Args:
@@ -197,13 +208,14 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         observation: the task observation (points, gripper_pos, gripper_obstacle_distance/normal,
             stretch_ratio).
         l_c: safe gripper-obstacle distance [m]; s_s: cosine of the cone half-angle.
-        d_max: step bound (default ``scene.d_max``).
+        step: the step bound (default ``scene.step_bound``).
 
     When a gripper is already closer than ``l_c``, the collision row asks it to back off by at most
     half a step bound, so that the step bound and the collision rows alone always leave a command
     (the cones may still conflict with them: see :func:`controllers.projection.feasible_set`).
     """
-    d_max = scene.d_max if d_max is None else d_max
+    step = scene.step_bound if step is None else step
+    d_max = step.d_max
     points = observation["points"]
     dist = np.asarray(observation["gripper_obstacle_distance"], float)
     normal = np.asarray(observation["gripper_obstacle_normal"], float)
@@ -223,7 +235,7 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
             motion = point_motion_map(points[i_g] - pos[g])
             cones.append(Cone(g, k, i_g, points[i_g].copy(), t / norm, motion, s_s))
     link_rows, link_rhs = _link_rows(observation, scene.num_grippers, l_c)
-    return ConstraintSet(scene.num_grippers, d_max, normal, rhs, tuple(cones), active, link_rows, link_rhs)
+    return ConstraintSet(scene.num_grippers, step, normal, rhs, tuple(cones), active, link_rows, link_rhs)
 
 
 def _link_rows(observation: dict, num_g: int, l_c: float) -> tuple[np.ndarray, np.ndarray]:

@@ -43,9 +43,10 @@ def _point_rows(num_g: int) -> int:
 
 
 # Scene-level parameters: the linear rows A (R, 6G) row-major (collision, links, cone pyramids)
-# and their bounds b (R); the step bound and the objective scale.
+# and their bounds b (R); the step bound, the objective scale, the step norm's rotation weight and
+# the rotation bound over d_max.
 def _global_size(num_g: int, num_rows: int) -> int:
-    return num_rows * (6 * num_g + 1) + 2
+    return num_rows * (6 * num_g + 1) + 4
 
 
 def _soft_plus(x, eps):
@@ -79,7 +80,7 @@ def _point_objective(num_g: int) -> ca.Function:
 def build_nlp(num_p: int, num_g: int, num_rows: int) -> tuple[dict, np.ndarray, np.ndarray]:
     """The NLP ``{x, p, f, g}`` over ``num_p`` point slots and ``num_g`` grippers with its bounds.
 
-    Variables are ``dq / d_max``.
+    Variables are ``dq / d_max``; per gripper two rows bound the step (weighted norm, rotation).
 
     One symbolic expression (SX: CasADi's fastest evaluation for small dense problems) of the
     per-point objective summed over the slots.
@@ -90,15 +91,20 @@ def build_nlp(num_p: int, num_g: int, num_rows: int) -> tuple[dict, np.ndarray, 
     n_x = 6 * num_g
     rows_a = ca.reshape(s[: num_rows * n_x], n_x, num_rows).T  # row-major packing
     rows_b = s[num_rows * n_x : num_rows * (n_x + 1)]
-    d_max, f_scale = s[num_rows * (n_x + 1)], s[num_rows * (n_x + 1) + 1]
+    o = num_rows * (n_x + 1)
+    d_max, f_scale, weight, rot_bound = s[o], s[o + 1], s[o + 2], s[o + 3]
 
     point_f = _point_objective(num_g)
     f = sum(point_f(x, d_max, q[:, k]) for k in range(num_p)) / f_scale
 
-    rows = [ca.dot(x[6 * g : 6 * g + 6], x[6 * g : 6 * g + 6]) - 1.0 for g in range(num_g)]  # <= 0
+    # The step set (dirigid_suite.step_bound): weighted norm |[x_t, w x_r]| <= 1 and |x_r| <= rot_bound.
+    rows = []
+    for g in range(num_g):
+        x_t, x_r = x[6 * g : 6 * g + 3], x[6 * g + 3 : 6 * g + 6]
+        rows += [ca.dot(x_t, x_t) + weight**2 * ca.dot(x_r, x_r) - 1.0, ca.dot(x_r, x_r) - rot_bound**2]  # <= 0
     rows += [(ca.dot(rows_a[r, :].T, d_max * x) - rows_b[r]) / d_max for r in range(num_rows)]
-    lbg = np.concatenate([-np.inf * np.ones(num_g), np.zeros(num_rows)])
-    ubg = np.concatenate([np.zeros(num_g), np.inf * np.ones(num_rows)])
+    lbg = np.concatenate([-np.inf * np.ones(2 * num_g), np.zeros(num_rows)])
+    ubg = np.concatenate([np.zeros(2 * num_g), np.inf * np.ones(num_rows)])
     nlp = {"x": x, "p": ca.vertcat(ca.vec(q), s), "f": f, "g": ca.vertcat(*rows)}
     return nlp, lbg, ubg
 
@@ -188,7 +194,9 @@ class DirigidController(Controller):
         q_slots[: len(active)] = q[active]
         f_scale = max(float(np.dot(problem.weight, np.einsum("pk,pk->p", problem.delta, problem.delta))), 1e-12)
         rows_a, rows_b = cons.polyhedral(self.config.cone_sides)
-        scene_part = np.concatenate([rows_a.ravel(), rows_b, [cons.d_max, f_scale]])
+        step = cons.step
+        scene_part = np.concatenate([rows_a.ravel(), rows_b, [step.d_max, f_scale, step.rotation_weight,
+                                                               step.max_rotation / step.d_max]])
         # q is (slots, m) here; the NLP's (m, slots) matrix is vectorised column-major: row by row.
         return slots, len(rows_b), np.concatenate([q_slots.ravel(), scene_part])
 

@@ -97,8 +97,10 @@ def pull_turn_scene() -> SceneSpec:
         ),
         obstacles=(parts.table(0.7, (0.4, 0.0), (1.0, 0.5)),),
         goal=GoalSpec("none"),
-        # The turn commands 0.05 rad per step: the step bound must admit the script as written.
+        # The turn commands 0.05 rad per step (the paper's script): the step bound and the rotation
+        # bound must admit it as written.
         d_max=0.06,
+        max_rotation=0.05,
         bounds=Bounds((-0.6, -0.5, 0.7), (1.4, 0.5, 1.0), 0.05),
         time_limit_steps=550,
         gamma_s=GAMMA_S,

@@ -35,6 +35,12 @@ class Material:
             grasped vertices to a gripper: as stiff as the edges, so that tension is not hidden in the
             grasp (a grasped vertex lags its gripper by < 0.5 mm per centimetre of motion).
         settle_time: simulated time [s] given to the object at reset, grippers still, to come to rest.
+        cone, impratio: MuJoCo's friction cone (``"pyramidal"`` or ``"elliptic"``) and the ratio of
+            frictional to normal constraint impedance: an elliptic cone with a high ``impratio`` makes
+            static friction hold, so a rope wrapped taut round an obstacle does not creep round it.
+        tear_window: control steps over which the largest edge strain must stay above
+            ``tear_strain`` for the object to count as torn (a sustained overstretch under load, not
+            a one-step contact spike).
     """
 
     radius: float
@@ -52,12 +58,20 @@ class Material:
     grasp_solref: tuple[float, float]
     grasp_solimp: tuple[float, float, float]
     settle_time: float
+    cone: str = "pyramidal"
+    impratio: float = 1.0
+    tear_window: int = 5
 
 
 MATERIALS: dict[str, Material] = {
     # A 1 cm-class rope. young 3e4: bends and folds when pushed (1e6 behaves like a rubber rod);
-    # friction 0.5: at 1.0 a dragged rope chatters vertically. dt 0.002: at >= 0.005 an overstretched
-    # rope strains one or two edges instead of stretching uniformly.
+    # friction 0.5: at 1.0 a dragged rope chatters vertically.
+    # dt 0.001: held taut (about 18 N), the rope's highest sideways mode has omega = 2 sqrt(T/(m l))
+    # ~ 1040 rad/s, integrated explicitly through the frozen constraint direction and stable only for
+    # dt omega < 2: at 0.002 (2.08) a taut rope rang at metres per second with the grippers still and
+    # a pull-apart stretch went into one edge (2.76 against a median of 1.71; at 0.001 every edge
+    # 1.79). damping 0.05 (0.02 left vertices creeping at > 0.02 m/s); an elliptic friction cone with
+    # impratio 100 stops the friction creep round a cylinder that remains at 0.001.
     "rope": Material(
         radius=0.005,
         mass=0.1,
@@ -65,19 +79,22 @@ MATERIALS: dict[str, Material] = {
         poisson=0.3,
         thickness=0.01,
         edge_solref=(0.002, 1.0),
-        damping=0.002,
+        damping=0.05,
         elastic_damping=0.0,
         friction=0.5,
         selfcollide="none",
-        timestep=0.002,
+        timestep=0.001,
         tear_strain=1.3,
         grasp_solref=(0.002, 1.0),
         grasp_solimp=(0.99, 0.999, 0.001),
         settle_time=1.0,
+        cone="elliptic",
+        impratio=100.0,
     ),
     # A cotton-like sheet: membrane and bending elasticity (young 5e6: hanging under its own weight
 # it strains 0.5%; at 5e5 it strained 2.5%, for the same cost), self-collision on (a fold must not pass
-    # through itself), dt 0.005 (0.8-2 s wall per simulated second at 15x15-20x20 vertices).
+    # through itself). dt 0.0025: at 0.005 a cloth held taut against the pole kept vibrating (p95
+    # vertex speed 0.037 m/s with the grippers still; 0.0063 at 0.0025).
     "cloth": Material(
         radius=0.002,
         mass=0.1,
@@ -85,15 +102,17 @@ MATERIALS: dict[str, Material] = {
         poisson=0.3,
         thickness=0.001,
         edge_solref=None,
-        damping=0.001,
+        damping=0.003,
         elastic_damping=0.0,
         friction=0.5,
         selfcollide="auto",
-        timestep=0.005,
+        timestep=0.0025,
         tear_strain=1.5,
         grasp_solref=(0.002, 1.0),
         grasp_solimp=(0.99, 0.999, 0.001),
         settle_time=1.5,
+        cone="elliptic",
+        impratio=100.0,
     ),
 }
 

@@ -136,7 +136,10 @@ def build_mjcf(spec: SceneSpec) -> str:
     mat = material_for(spec.object.kind, spec.object.material)
     root = ET.parse(assets.path("common", "scene_base.xml")).getroot()
     root.set("model", spec.name)
-    root.find("option").set("timestep", f"{mat.timestep:.10g}")
+    option = root.find("option")
+    option.set("timestep", f"{mat.timestep:.10g}")
+    option.set("cone", mat.cone)
+    option.set("impratio", f"{mat.impratio:.10g}")
     world = root.find("worldbody")
     for ob in spec.obstacles:
         world.append(_obstacle_geom(ob))

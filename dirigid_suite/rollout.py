@@ -63,7 +63,8 @@ class EpisodeResult:
 
 
 def run_episode(env, controller, steps: int | None = None, rrd_path: str | None = None,
-                on_step: Callable[[int], None] | None = None, seed: int | None = None) -> EpisodeResult:
+                on_step: Callable[[int], None] | None = None, seed: int | None = None,
+                observers: tuple[Callable[[dict, np.ndarray, dict, object], None], ...] = ()) -> EpisodeResult:
     """One episode of ``controller`` on ``env`` (reset first), up to ``steps`` control steps.
 
     Args:
@@ -74,6 +75,9 @@ def run_episode(env, controller, steps: int | None = None, rrd_path: str | None 
         rrd_path: if given, every step is recorded to this Rerun file.
         on_step: called with the number of steps done after each step (progress display).
         seed: recorded in the result only.
+        observers: each called after every step as ``observer(before, action, after, info)`` with
+            the observations before and after the step, the (6G,) action sent and the
+            controller's ``last_info``.
     """
     steps = env.task.time_limit_steps if steps is None else int(steps)
     recorder = None
@@ -102,6 +106,8 @@ def run_episode(env, controller, steps: int | None = None, rrd_path: str | None 
             history["control_error"].append(control_error(obs, after))
             history["solve_time_s"].append(float(info.solve_time_s))
             history["model_evals"].append(float(info.model_evals))
+            for observer in observers:
+                observer(obs, action, after, info)
             if recorder is not None:
                 recorder.log_step(k + 1, after, action, controller, before=obs)
             if on_step is not None:

@@ -38,6 +38,8 @@ def wrapping_cylinder_scene() -> SceneSpec:
         bounds=Bounds((-0.45, -0.3, 0.7), (0.55, 0.6, 1.3), 0.025),
         time_limit_steps=600,
         gamma_s=GAMMA_S,
+        # The rope passes 2.5 mm from the cylinder: seeds move it less toward it (y) than along it.
+        start_offset=(0.01, 0.002, 0.01),
     )
 
 
@@ -92,8 +94,10 @@ def pull_turn_scene() -> SceneSpec:
         grippers=(parts.rope_end_gripper("puller", obj, 1),),
         obstacles=(parts.table(0.7, (0.6, 0.0), (1.3, 0.6)),),
         goal=GoalSpec("none"),
-        # The turn commands 0.05 rad per step: the step bound must admit the script as written.
+        # The turn commands 0.05 rad per step (the paper's script): the step bound and the rotation
+        # bound must admit it as written.
         d_max=0.06,
+        max_rotation=0.05,
         bounds=Bounds((-0.7, -0.6, 0.7), (1.9, 0.6, 1.0), 0.05),
         time_limit_steps=1000,
         gamma_s=GAMMA_S,

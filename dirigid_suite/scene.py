@@ -8,6 +8,7 @@ import functools
 import numpy as np
 
 from dirigid_suite.spec import Obstacle, SceneSpec
+from dirigid_suite.step_bound import MAX_ROTATION, ROTATION_WEIGHT, StepBound
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -29,12 +30,13 @@ class Scene:
         object_radius: rope radius / cloth half-thickness [m]; obstacles are inflated by it.
         gamma_s: stretching-detection ratio; tear_strain: edge strain at which the object is torn.
         success_threshold: task error [m] below which the task is solved.
-        d_max: per-gripper step bound (norm of the 6-vector command per control step).
+        d_max: per-gripper bound on the weighted step norm ``|[dx, w dth]|`` per control step [m].
         dt: control period [s].
         script: scripted command segments (model-accuracy tasks; empty otherwise).
         targets: (T, 3) goal points (empty for goal-less tasks).
         gripper_mode: ``"floating"`` or ``"iiwa"``.
         gripper_geoms: per gripper, the MuJoCo geom names of its geometry (distance queries).
+        rotation_weight: ``w`` of the step norm [m/rad]; max_rotation: rotation bound [rad per step].
     """
 
     spec: SceneSpec
@@ -58,6 +60,8 @@ class Scene:
     targets: np.ndarray
     gripper_mode: str
     gripper_geoms: tuple[tuple[str, ...], ...]
+    rotation_weight: float = ROTATION_WEIGHT
+    max_rotation: float = MAX_ROTATION
 
     def __post_init__(self) -> None:
         # Shared with every controller: read-only, so that no one edits the task's copy by accident.
@@ -73,6 +77,11 @@ class Scene:
         from dirigid_suite.geometry import ObstacleSet
 
         return ObstacleSet(self.obstacles, inflate=self.object_radius)
+
+    @functools.cached_property
+    def step_bound(self) -> StepBound:
+        """The per-gripper step set every controller and the task's clipping share."""
+        return StepBound(self.d_max, self.rotation_weight, self.max_rotation)
 
     @property
     def action_size(self) -> int:

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 
 from dirigid_suite.materials import material_for
+from dirigid_suite.step_bound import MAX_ROTATION, ROTATION_WEIGHT, StepBound
 from dirigid_suite.transforms import quat_to_rot
 
 Vec3 = tuple[float, float, float]
@@ -189,8 +190,13 @@ class Bounds:
 class SceneSpec:
     """A whole task scene.
 
-    ``gamma_s``: stretching-detection ratio; ``d_max``: per-gripper step bound (norm of the 6-vector
-    command per control step); ``script``: scripted command for the model-accuracy tasks.
+    ``gamma_s``: stretching-detection ratio; ``d_max``: per-gripper bound on the weighted step norm
+    ``sqrt(|dx|^2 + (rotation_weight |dth|)^2)`` per control step [m]; ``rotation_weight`` [m/rad]
+    (the authors' 1/20) and ``max_rotation``, the bound on ``|dth|`` alone [rad per control step]
+    (:class:`dirigid_suite.step_bound.StepBound`); ``script``: scripted command for the
+    model-accuracy tasks; ``start_offset``: half-widths [m] of the uniform random translation of the
+    grippers (and with them the object) at reset, per world axis: what makes seeds differ, since
+    settling removes small vertex noise.
     """
 
     name: str
@@ -204,6 +210,9 @@ class SceneSpec:
     d_max: float = 0.01
     control_dt: float = 0.01
     script: tuple[ScriptSegment, ...] = ()
+    rotation_weight: float = ROTATION_WEIGHT
+    max_rotation: float = MAX_ROTATION
+    start_offset: Vec3 = (0.01, 0.01, 0.0)
 
     def __post_init__(self) -> None:
         if not 1 <= len(self.grippers) <= 2:
@@ -228,6 +237,9 @@ class SceneSpec:
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             raise ValueError(f"obstacle names must be unique, got {names}")
+        StepBound(self.d_max, self.rotation_weight, self.max_rotation)  # raises on a bad bound
+        if len(self.start_offset) != 3 or any(not (np.isfinite(o) and o >= 0) for o in self.start_offset):
+            raise ValueError(f"start_offset needs three half-widths >= 0 [m], got {self.start_offset!r}")
 
     def replace(self, **changes) -> SceneSpec:
         return dataclasses.replace(self, **changes)

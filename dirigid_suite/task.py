@@ -67,7 +67,9 @@ class DeformableTask(base.Task):
 
     Observations (all copies, float64 unless stated): ``points`` (P, 3), ``velocities`` (P, 3),
     ``gripper_pos`` (G, 3), ``gripper_quat`` (G, 4) wxyz, ``desired_delta`` (P, 3) [m per step],
-    ``desired_weight`` (P,), ``stretch_ratio`` (), ``max_edge_strain`` (), ``torn`` () bool,
+    ``desired_weight`` (P,), ``stretch_ratio`` () (gamma, the paper's Eq. 11 over all point pairs),
+    ``max_edge_strain`` () (largest edge length / rest length now), ``torn`` () bool (the largest edge
+    strain has stayed above the material's ``tear_strain`` for its ``tear_window`` control steps),
     ``task_error`` () [m], ``max_penetration`` () [m], ``gripper_obstacle_distance`` (G,) [m],
     ``gripper_obstacle_normal`` (G, 3) unit, from the nearest obstacle toward the gripper,
     ``gripper_obstacle_point`` (G, 3) the gripper's point nearest to that obstacle [m],
@@ -86,8 +88,12 @@ class DeformableTask(base.Task):
     ``distance + normal . (J @ dq_g) >= l_c``; the witness point relative to the gripper,
     ``link_obstacle_point - gripper_pos``, gives the rigid-body version ``dx + dth x r``, exact for the
     hand and a first approximation for the links.
-    Action: (6G,) ``[dx_g, dth_g]`` per gripper, world frame, each gripper's 6-vector clipped to
-    norm ``d_max``. Reward: ``-task_error`` (0 for goal-less tasks).
+    Action: (6G,) ``[dx_g, dth_g]`` per gripper, world frame [m, rad per control step], each
+    gripper's command moved into the scene's step set (:class:`~dirigid_suite.step_bound.StepBound`:
+    rotation capped at ``max_rotation``, then the 6-vector scaled to weighted norm
+    ``sqrt(|dx|^2 + (w |dth|)^2) <= d_max``). The action spec's element bounds (``d_max`` on
+    translation, ``max_rotation`` on rotation) are the box around that set.
+    Reward: ``-task_error`` (0 for goal-less tasks).
     """
 
     def __init__(self, spec: SceneSpec, config: TaskConfig = TaskConfig(), random=None):
@@ -104,6 +110,10 @@ class DeformableTask(base.Task):
         self.scene: Scene | None = None
         self.unstable = False
         self._last: dict[str, np.ndarray] = {}
+        # Largest edge strain of the last ``tear_window`` control steps (newest last): ``torn`` is
+        # a sustained overstretch, not one step's spike.
+        self._strain_history: list[float] = []
+        self.start_offset = np.zeros(3)  # [m] this episode's random translation of the start poses
 
     # -- set-up ---------------------------------------------------------------------------------
 
@@ -168,6 +178,8 @@ class DeformableTask(base.Task):
             targets=np.array(targets, dtype=float),
             gripper_mode=self.config.gripper,
             gripper_geoms=tuple(geom_names),
+            rotation_weight=self.spec.rotation_weight,
+            max_rotation=self.spec.max_rotation,
         )
 
     @functools.cached_property
@@ -184,11 +196,15 @@ class DeformableTask(base.Task):
     # -- episode --------------------------------------------------------------------------------
 
     def initialize_episode(self, physics) -> None:
-        """Reset, perturb the free vertices, and let the object settle with the grippers still."""
+        """Reset, move the grippers (and the object) by a random start offset, perturb the free
+        vertices, and let the object settle with the grippers still."""
         m, d = physics.model.ptr, physics.data.ptr
         mujoco.mj_resetData(m, d)
         self.grippers.reset()
         self.unstable = False
+        self._strain_history = []
+        self._move_to_start(physics)
+        self._strain_history = []
         if self.config.init_noise > 0:
             noise = self.random.normal(0.0, self.config.init_noise, size=self._vertex_qpos.shape)
             d.qpos[self._vertex_qpos] += noise
@@ -215,6 +231,25 @@ class DeformableTask(base.Task):
         mujoco.mj_forward(m, d)
         self._last = {}
 
+    def _move_to_start(self, physics) -> None:
+        """Translate every gripper by one random offset (uniform within the scene's
+        ``start_offset`` half-widths), in control steps of at most 2.5 mm through the gripper
+        driver, so that it works the same with floating grippers and with arms. The object is
+        carried along rigidly, unstretched; settling then starts from a seed-dependent pose."""
+        half = np.asarray(self.spec.start_offset, float)
+        self.start_offset = np.zeros(3)
+        if not half.any():
+            return
+        offset = self.random.uniform(-half, half)
+        self.start_offset = offset
+        n = max(1, int(np.ceil(np.linalg.norm(offset) / 0.0025)))
+        dq = np.zeros((self.scene.num_grippers, 6))
+        dq[:, :3] = offset / n
+        for _ in range(n):
+            self.step_physics(physics, dq.ravel())
+        if self.unstable:
+            raise RuntimeError(f"{self.spec.name}: the simulation diverged while moving to the start pose")
+
     def validate_action(self, action) -> np.ndarray:
         """The action as a clipped (6G,) float array; ``ValueError`` (state untouched) if malformed."""
         size = self.scene.action_size
@@ -226,10 +261,7 @@ class DeformableTask(base.Task):
             raise ValueError(f"action must have shape ({size},) ([dx, dth] per gripper), got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action of shape ({size},) must be finite, got {a}")
-        a = a.reshape(-1, 6).copy()
-        norms = np.linalg.norm(a, axis=1)
-        scale = np.where(norms > self.d_max, self.d_max / np.maximum(norms, 1e-300), 1.0)
-        return (a * scale[:, None]).ravel()
+        return self.scene.step_bound.clip(a)
 
     def step_physics(self, physics, action: np.ndarray) -> None:
         """Execute one control step of the validated ``action``, detecting divergence."""
@@ -245,6 +277,9 @@ class DeformableTask(base.Task):
                 self.unstable = True
                 break
         self.grippers.end_step(d)
+        self._strain_history = self._strain_history[-(self.material.tear_window - 1):] if \
+            self.material.tear_window > 1 else []
+        self._strain_history.append(float(self._edge_strain(d).max()))
         # Not mj_forward (it costs as much as a physics step): kinematics alone brings the gripper
         # geoms up to date for distance queries; points are read from qpos.
         mujoco.mj_kinematics(m, d)
@@ -273,14 +308,28 @@ class DeformableTask(base.Task):
                         point[g] = fromto[:3]
         return dist, normal, point
 
+    def _points(self, d) -> np.ndarray:
+        # Vertex bodies hang from the world on three world-aligned slide joints: position = body
+        # offset + joint displacement, exact and current right after mj_step.
+        return self._vertex_offset + d.qpos[self._vertex_qpos]
+
+    def _edge_strain(self, d) -> np.ndarray:
+        return metrics.edge_strain(self._points(d), self._edges, self._rest_edge)
+
+    def sustained_strain(self) -> float:
+        """The smallest of the largest edge strains of the last ``tear_window`` control steps: the
+        strain the object has held for that long (0 before that many steps)."""
+        window = self.material.tear_window
+        if len(self._strain_history) < window:
+            return 0.0
+        return float(min(self._strain_history[-window:]))
+
     def observation_values(self, physics) -> dict[str, np.ndarray]:
         """All observations of the current state (cached until the state changes)."""
         if self._last:
             return self._last
         d = physics.data.ptr
-        # Vertex bodies hang from the world on three world-aligned slide joints: position = body
-        # offset + joint displacement, exact and current right after mj_step.
-        points = self._vertex_offset + d.qpos[self._vertex_qpos]
+        points = self._points(d)
         vel = d.qvel[self._vertex_dofs].reshape(-1, 3)
         pos, quat = self.grippers.pose(d)
         desired = self.goal(points)
@@ -301,8 +350,8 @@ class DeformableTask(base.Task):
             "desired_delta": desired.delta,
             "desired_weight": desired.weight,
             "stretch_ratio": np.float64(self._stretch(points)),
-            "max_edge_strain": np.float64(max_strain := strain.max()),
-            "torn": np.bool_(max_strain > self.scene.tear_strain),
+            "max_edge_strain": np.float64(strain.max()),
+            "torn": np.bool_(self.sustained_strain() > self.scene.tear_strain),
             "task_error": np.float64(desired.task_error),
             "max_penetration": np.float64(penetration.max()),
             "gripper_obstacle_distance": dist,
@@ -343,8 +392,9 @@ class DeformableTask(base.Task):
         return {k: specs.Array(s, bool if k in flags else np.float64, name=k) for k, s in shapes.items()}
 
     def action_spec(self, physics) -> specs.BoundedArray:
-        size = self.scene.action_size
-        return specs.BoundedArray((size,), np.float64, -self.d_max, self.d_max, name="gripper_delta")
+        step = self.scene.step_bound
+        bound = np.tile(np.r_[np.full(3, step.d_max), np.full(3, step.max_rotation)], self.scene.num_grippers)
+        return specs.BoundedArray((self.scene.action_size,), np.float64, -bound, bound, name="gripper_delta")
 
     def get_reward(self, physics) -> float:
         return -float(self.observation_values(physics)["task_error"])

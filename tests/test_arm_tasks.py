@@ -19,6 +19,7 @@ import pytest
 
 import controllers
 import dirigid_suite
+from dirigid_suite import rope
 from dirigid_suite.arms import scene as arm_scene
 
 TASK_IDS = [f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS]
@@ -133,7 +134,7 @@ def test_hands_hold_the_object_at_the_grasp_site(task_id):
     m, d = env.physics.model.ptr, env.physics.data.ptr
     grippers, scene = env.task.grippers, env.task.scene
     pos, _ = grippers.pose(d)
-    np.testing.assert_allclose(pos, [g.pos for g in env.task.spec.grippers], atol=1e-3)
+    np.testing.assert_allclose(pos, [np.add(g.pos, env.task.start_offset) for g in env.task.spec.grippers], atol=1e-3)
     points = env.task.observation_values(env.physics)["points"]
     for g, unit in enumerate(grippers.units):
         # The grasped points are where their constraints put them (the rest shape, rigidly held).
@@ -192,7 +193,9 @@ def test_observations_are_the_floating_ones_plus_the_arm_keys(task_id):
 def test_link_command_jacobian_matches_the_inverse_kinematics():
     """``link_command_jacobian`` against finite differences of the tracker's own IK solution, and
     the rigid-body map for the hand."""
-    env = _env("rope", "pull_turn")
+    # At the registered start pose (no random start offset), where the arm rests at its reference.
+    env = dirigid_suite.load_scene(rope.pull_turn_scene().replace(start_offset=(0.0, 0.0, 0.0)), gripper="iiwa",
+                                   random=0)
     env.reset()
     m, d = env.physics.model.ptr, env.physics.data.ptr
     grippers = env.task.grippers

@@ -110,7 +110,7 @@ def test_benchmark_respects_the_step_bound(case):
     ctrl.reset(scene)
     for obs in states:
         dq = ctrl(obs).reshape(-1, 6)
-        assert np.all(np.linalg.norm(dq, axis=1) <= scene.d_max + 1e-12)
+        assert scene.step_bound.contains(dq.ravel(), tol=1e-12)
 
 
 def test_dirigid_objective_is_no_worse_than_pgd():

@@ -9,6 +9,7 @@ import pytest
 
 import controllers
 import dirigid_suite
+from dirigid_suite import rope
 from dirigid_suite.model_error import model_errors, paper_models, predict_all, rms
 
 STEPS = 20
@@ -108,16 +109,16 @@ def test_simulated_displacement_is_the_difference_of_point_observations():
 
 
 def test_commands_are_the_executed_clipped_ones():
-    # A step bound below the script's turn (0.05 rad per step), so that the turn is clipped.
-    env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0, "d_max": 0.02})
+    # A rotation bound below the script's turn (0.05 rad per step), so that the turn is clipped.
+    env = dirigid_suite.load_scene(rope.pull_turn_scene().replace(max_rotation=0.02), random=0)
     scene = env.task.scene
-    # Two steps of pull, then into the turn, whose 0.05 rad per step exceeds d_max and is clipped.
+    # Two steps of pull, then into the turn, whose 0.05 rad per step exceeds the bound and is clipped.
     ctrl = SkipAhead(controllers.make("scripted"), scene.script[0].steps - 2)
     trace = model_errors(env, ctrl, paper_models(scene), steps=4)
-    requested = np.linalg.norm(trace.requested.reshape(4, -1, 6), axis=2)
-    assert np.all(requested[2:] > scene.d_max)  # the turn asks for more than d_max ...
-    norms = np.linalg.norm(trace.commands.reshape(trace.steps, -1, 6), axis=2)
-    np.testing.assert_allclose(norms[2:], scene.d_max, rtol=1e-12)  # ... and executes d_max
+    requested = np.linalg.norm(trace.requested.reshape(4, -1, 6)[..., 3:], axis=2)
+    assert np.all(requested[2:] > scene.max_rotation)  # the turn asks for more than the bound ...
+    turned = np.linalg.norm(trace.commands.reshape(trace.steps, -1, 6)[..., 3:], axis=2)
+    np.testing.assert_allclose(turned[2:], scene.max_rotation, rtol=1e-12)  # ... and executes the bound
     np.testing.assert_array_equal(trace.commands[:2], trace.requested[:2])
     for k in range(trace.steps):
         np.testing.assert_allclose(trace.commands[k], env.task.validate_action(trace.requested[k]))

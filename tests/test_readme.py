@@ -66,8 +66,10 @@ def test_example_controller_registers_and_runs(example_module):
     with pytest.raises(ValueError, match="max_step"):
         controllers.make("my_controller", gian=0.5)
     env = dirigid_suite.load("rope", "matching_zig_path", task_kwargs={"random": 0})
-    start = env.reset().observation["gripper_pos"].copy()
-    result = run_episode(env, controllers.make("my_controller", max_step=0.004), steps=5)
+    seen = []
+    result = run_episode(env, controllers.make("my_controller", max_step=0.004), steps=5,
+                         observers=(lambda before, action, after, info: seen.append(before["gripper_pos"]),))
+    start = seen[0]
     assert result.steps == 5
     moved = np.linalg.norm(env.task.get_observation(env.physics)["gripper_pos"] - start, axis=1)
     assert np.all(moved > 1e-3) and np.all(moved <= 5 * 0.004 + 1e-6)

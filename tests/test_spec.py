@@ -27,7 +27,7 @@ def test_bad_specs_name_what_is_valid():
     with pytest.raises(ValueError, match="gripper names must be unique"):
         spec.replace(grippers=(spec.grippers[0], dataclasses.replace(spec.grippers[1], name=spec.grippers[0].name)))
     with pytest.raises(ValueError, match="whole number of physics steps"):
-        spec.replace(control_dt=0.011)
+        spec.replace(control_dt=0.0105)
     with pytest.raises(ValueError, match=r"outside 0\.\.29"):
         spec.replace(grippers=(dataclasses.replace(spec.grippers[0], grasped=(0, 30)), spec.grippers[1]))
 

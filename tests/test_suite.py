@@ -184,12 +184,58 @@ def test_tear_terminates_unless_disabled():
         )
         env.reset()
         apart = np.array([-0.01, 0, 0, 0, 0, 0, 0.01, 0, 0, 0, 0, 0])
-        torn_at = None
+        torn_at, over = None, []
         for k in range(40):
             ts = env.step(apart)
+            over.append(float(ts.observation["max_edge_strain"]) > env.task.scene.tear_strain)
             if bool(ts.observation["torn"]):
                 torn_at = k
                 break
         assert torn_at is not None, "pulling the ends 0.8 m apart must tear a 0.58 m rope"
-        assert float(ts.observation["max_edge_strain"]) > env.task.scene.tear_strain
+        # Torn once the overstretch has lasted the material's window, not at its first step.
+        window = env.task.material.tear_window
+        assert all(over[-window:]) and not all(over[-window - 1:])
         assert ts.last() == terminate
+
+
+def test_a_one_step_strain_spike_is_not_a_tear():
+    env = dirigid_suite.load("rope", "wrapping_cylinder", task_kwargs={"random": 0})
+    env.reset()
+    task = env.task
+    # Strain histories as the task keeps them (newest last): spikes shorter than the window are
+    # not a tear; a window-long overstretch is.
+    high, low = 1.5 * task.scene.tear_strain, 1.0
+    task._strain_history = [low] * (task.material.tear_window - 1) + [high]
+    assert task.sustained_strain() == low
+    task._strain_history = [high] * task.material.tear_window
+    assert task.sustained_strain() == high
+
+
+def test_rotation_counts_one_twentieth_and_is_bounded_on_its_own():
+    env = _env("rope", "pull_turn")
+    task = env.task
+    step = task.scene.step_bound
+    # 0.1 m and 1 rad: rotation capped at max_rotation, then the whole scaled to the weighted norm.
+    clipped = task.validate_action(np.array([0.1, 0, 0, 0, 0, 1.0]))
+    assert np.linalg.norm(clipped[3:]) <= step.max_rotation + 1e-15
+    assert np.hypot(np.linalg.norm(clipped[:3]), step.rotation_weight * np.linalg.norm(clipped[3:])) == \
+        pytest.approx(step.d_max, rel=1e-12)
+    # A pure turn of max_rotation uses only w * max_rotation of the weighted budget: unchanged.
+    turn = np.array([0, 0, 0, 0, 0, step.max_rotation])
+    np.testing.assert_array_equal(task.validate_action(turn), turn)
+
+
+def test_seeds_change_the_settled_start(env):
+    """The seed moves the start poses (``SceneSpec.start_offset``) by more than settling removes:
+    two seeds give initial states millimetres apart, the same seed the same state."""
+    domain, task = env.task.spec.name.split(".")
+    starts = []
+    for seed in (0, 1, 0):
+        fresh = dirigid_suite.load(domain, task, task_kwargs={"random": seed})
+        starts.append(fresh.reset().observation)
+    np.testing.assert_array_equal(starts[0]["points"], starts[2]["points"])
+    moved = np.linalg.norm(starts[0]["points"] - starts[1]["points"], axis=1)
+    assert moved.max() > 1e-3, f"seeds 0 and 1 start {moved.max() * 1e3:.3f} mm apart"
+    offset = np.asarray(env.task.spec.start_offset)
+    shift = starts[1]["gripper_pos"] - starts[0]["gripper_pos"]
+    assert np.all(np.abs(shift) <= 2 * offset + 1e-9)  # within the documented half-widths
