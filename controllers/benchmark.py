@@ -1,8 +1,10 @@
 """``benchmark``: Berenson (IROS 2013), the paper's baseline (after the authors' code).
 
 Weighted damped least squares on the diminishing-rigidity Jacobian toward the desired motion plus a
-stretching-correction term, clipped to the step bound, with obstacle avoidance by null-space
-projection. The answer is clamped into the step set shared by every controller
+stretching-correction term, over the step bound, with obstacle avoidance by null-space projection.
+As in the authors' experiments (their ``optimization_enabled`` path,
+``minSquaredNormSE3VelocityConstraints``) the least squares is solved under the step bound by default; ``solve="clamp"`` solves it
+unconstrained and clamps the answer (their other path, ``ClampGripperPoseDeltas``). The answer is clamped into the step set shared by every controller
 (:class:`dirigid_suite.step_bound.StepBound`: the authors' ``ClampGripperPoseDeltas`` in their
 rotation-weighted step norm, after capping rotation at the wrist-speed bound).
 """
@@ -15,7 +17,8 @@ import time
 import numpy as np
 
 from controllers.base import Controller, ControllerInfo
-from controllers.constraints import point_motion_map
+from controllers.conic import solve_qp
+from controllers.constraints import ConstraintSet, point_motion_map
 from controllers.models import DiminishingRigidity
 from controllers.problem import gripper_rotations
 from controllers.registry import register
@@ -55,6 +58,8 @@ class BenchmarkController(Controller):
             k_c: obstacle-severity gain [1/m]; ``None``: 200 (rope) / 1000 (cloth).
             lambda_floor, lambda_target: damping added when the smallest eigenvalue of
                 ``J^T W J`` is below ``lambda_floor``: ``(lambda_target - lambda_min) I``.
+            solve: ``"constrained"`` (the least squares minimised over the step set, exactly) or
+                ``"clamp"`` (solved unconstrained, then clamped into the step set).
         """
 
         k_t: float | None = None
@@ -62,6 +67,17 @@ class BenchmarkController(Controller):
         k_c: float | None = None
         lambda_floor: float = 1.1e-4
         lambda_target: float = 1.4e-4
+        solve: str = "constrained"
+
+        def __post_init__(self) -> None:
+            if self.solve not in ("constrained", "clamp"):
+                raise ValueError(f"solve must be 'constrained' or 'clamp', got {self.solve!r}")
+            for name in ("k_t", "k_r", "k_c"):
+                value = getattr(self, name)
+                if value is not None and not (np.isfinite(value) and value >= 0):
+                    raise ValueError(f"{name} must be a finite number >= 0 (or None for the default), got {value!r}")
+            if not (0 <= self.lambda_floor <= self.lambda_target and np.isfinite(self.lambda_target)):
+                raise ValueError("need 0 <= lambda_floor <= lambda_target < inf")
 
     def reset(self, scene) -> None:
         super().reset(scene)
@@ -97,7 +113,12 @@ class BenchmarkController(Controller):
         lam_min = float(np.linalg.eigvalsh(a)[0])
         if lam_min < self.config.lambda_floor:
             a = a + (self.config.lambda_target - lam_min) * np.eye(len(a))
-        dq = scene.step_bound.clip(np.linalg.solve(a, jtw @ delta.ravel()))
+        b = jtw @ delta.ravel()
+        dq = None
+        if self.config.solve == "constrained":
+            dq, _ = solve_qp(2.0 * a, -2.0 * b, ConstraintSet.step_only(scene.num_grippers, scene.step_bound))
+        if dq is None:  # "clamp", or the conic solve failed (never seen): the authors' other path
+            dq = scene.step_bound.clip(np.linalg.solve(a, b))
         dq = self._avoid_obstacles(dq, observation)
         self.last_info = ControllerInfo(solve_time_s=time.perf_counter() - t0, model_evals=1, iterations=1,
                                         objective=float(np.sum(wr * (jac @ dq - delta.ravel()) ** 2)))

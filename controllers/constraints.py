@@ -22,17 +22,11 @@ import functools
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
 
+from controllers.motion import point_motion_map, skew
+from controllers.stretching_rows import StretchRowParams, StretchRows, pair_rows, path_rows
 from dirigid_suite.step_bound import StepBound
 
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """(3,) -> (3, 3) with ``skew(a) @ b = a x b``."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def point_motion_map(lever: np.ndarray) -> np.ndarray:
-    """(3, 6) map from a gripper command ``[dx, dth]`` to the motion ``dx + dth x lever`` of a point."""
-    return np.hstack([np.eye(3), -skew(lever)])
+__all__ = ["Cone", "ConstraintSet", "build_constraints", "point_motion_map", "skew"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +58,8 @@ class ConstraintSet:
         stretching_active: whether ``gamma > gamma_s``.
         link_rows, link_rhs: (R, 6G), (R,) the arm links' collision rows ``A dq >= b`` (arm mode;
             empty with floating grippers).
+        stretch: the stretching rows beyond the paper (:mod:`controllers.stretching_rows`; empty for
+            the paper's cone-only controller).
     """
 
     num_grippers: int
@@ -74,21 +70,33 @@ class ConstraintSet:
     stretching_active: bool
     link_rows: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
     link_rhs: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    stretch: StretchRows | None = None
 
     @property
     def d_max(self) -> float:
         """The bound on each gripper's weighted step norm [m]."""
         return self.step.d_max
 
+    def _extra_rows(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The link rows, then the stretching rows (those present)."""
+        rows, rhs = [], []
+        if len(self.link_rhs):
+            rows.append(self.link_rows)
+            rhs.append(self.link_rhs)
+        if self.stretch is not None and len(self.stretch.rhs):
+            rows.append(self.stretch.rows)
+            rhs.append(self.stretch.rhs)
+        return rows, rhs
+
     def linear_rows(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every linear row ``A dq >= b``: the gripper collision rows, then the link rows."""
+        """Every linear row ``A dq >= b``: the gripper collision rows, the link rows, then the
+        stretching rows."""
         n = 6 * self.num_grippers
         a = np.zeros((self.num_grippers, n))
         for g in range(self.num_grippers):
             a[g, 6 * g : 6 * g + 3] = self.collision_normal[g]
-        if len(self.link_rhs):
-            return np.vstack([a, self.link_rows]), np.concatenate([self.collision_rhs, self.link_rhs])
-        return a, self.collision_rhs.copy()
+        rows, rhs = self._extra_rows()
+        return np.vstack([a, *rows]), np.concatenate([self.collision_rhs, *rhs])
 
     def violation(self, dq: np.ndarray) -> np.ndarray:
         """(2G + G + links + cones,) non-negative violations of every exact constraint (0 = satisfied):
@@ -96,8 +104,9 @@ class ConstraintSet:
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
         step = self.step.violation(c)
         coll = np.maximum(self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3]), 0.0)
-        if len(self.link_rhs):
-            coll = np.concatenate([coll, np.maximum(self.link_rhs - self.link_rows @ c.ravel(), 0.0)])
+        rows, rhs = self._extra_rows()
+        if rows:
+            coll = np.concatenate([coll, np.maximum(np.concatenate(rhs) - np.vstack(rows) @ c.ravel(), 0.0)])
         cone = []
         for k in self.cones:
             v = k.motion_map @ c[k.gripper]
@@ -118,15 +127,46 @@ class ConstraintSet:
         if len(self.link_rhs):
             link_slack = self.link_rows @ c.ravel() - self.link_rhs
             names += [f"link{r}" for r in np.flatnonzero(link_slack <= tol)]
+        if self.stretch is not None and len(self.stretch.rhs):
+            slack = self.stretch.rows @ c.ravel() - self.stretch.rhs
+            names += [f"{self.stretch.kind[r]}{r}" for r in np.flatnonzero(slack <= tol)]
         for k in self.cones:
             v = k.motion_map @ c[k.gripper]
             if k.axis @ v - k.cos_half * np.linalg.norm(v) <= tol:
                 names.append(f"cone{k.gripper}{k.other}")
         return tuple(names)
 
+    @classmethod
+    def step_only(cls, num_grippers: int, step: StepBound) -> ConstraintSet:
+        """The step sets alone (collision rows that always hold: ``0 . dx >= -1 m``)."""
+        return cls(num_grippers, step, np.zeros((num_grippers, 3)), np.full(num_grippers, -1.0), (), False)
+
     def without_cones(self) -> ConstraintSet:
-        """The same set with the stretching cones dropped (step bound and collision only)."""
-        return dataclasses.replace(self, cones=())
+        """The same set with the stretching cones and rows dropped (step bound and collision only)."""
+        return dataclasses.replace(self, cones=(), stretch=None)
+
+    def relaxations(self):
+        """``(status, set)`` from the full set to the safety rows alone, in the order a controller
+        falls back when a set is empty: the stretching rows at "no predicted growth" (no row asks
+        for shortening), then only the rows that were asking for it (at no growth), then the
+        paper's cones alone, then those rows without cones, last step bound and collision only.
+        Every set but the full one admits ``dq = 0`` unless a collision row asks to back off."""
+        yield "ok", self
+        st = self.stretch
+        if st is not None and len(st.rhs):
+            yield "stretching rows at no predicted growth", dataclasses.replace(
+                self, stretch=dataclasses.replace(st, rhs=np.minimum(st.rhs, 0.0)))
+            growing = st.rhs > 0
+            only = dataclasses.replace(st, rows=st.rows[growing], rhs=np.zeros(int(growing.sum())),
+                                       kind=tuple(k for k, g in zip(st.kind, growing, strict=True) if g))
+            if growing.any():
+                yield "only the growing stretching rows", dataclasses.replace(self, stretch=only)
+            if self.cones:
+                yield "stretching rows relaxed", dataclasses.replace(self, stretch=None)
+                if growing.any():
+                    yield ("cones relaxed, growing stretching rows kept (infeasible with collision and step bound)",
+                           dataclasses.replace(self, cones=(), stretch=only))
+        yield "cones relaxed (infeasible with collision and step bound)", self.without_cones()
 
     def polyhedral(self, sides: int = 8, inner: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Polyhedral approximation of the linear and conic rows: ``A dq >= b``.
@@ -175,9 +215,12 @@ def circumscribed_pyramid(axis: np.ndarray, cos_half: float, sides: int) -> np.n
     return sin_half * u - cos_half * w
 
 
-@functools.lru_cache(maxsize=32)
-def _stretch_anchors(scene) -> tuple[tuple[int, int, int, int], ...]:
-    """Per ordered gripper pair (g, k): (g, k, I_g, next vertex from I_g toward I_k). Static per scene."""
+@functools.lru_cache(maxsize=64)
+def _stretch_anchors(scene, every_grasped: bool = False) -> tuple[tuple[int, int, int, int], ...]:
+    """Per ordered gripper pair (g, k): (g, k, I_g, next vertex from I_g toward I_k); with
+    ``every_grasped`` also (g, k, a, next) for every other vertex ``a`` held by ``g`` whose next
+    vertex toward ``I_k`` is not held by ``g`` (the edge of a grasped patch: where a rotation of the
+    gripper moves the object too). Static per scene."""
     rho = scene.rest_geodesic
     out = []
     graph = csr_matrix(
@@ -196,11 +239,17 @@ def _stretch_anchors(scene) -> tuple[tuple[int, int, int, int], ...]:
             _, pred = csgraph.dijkstra(graph, directed=False, indices=i_k, return_predecessors=True)
             nxt = int(pred[i_g]) if pred[i_g] >= 0 else i_k
             out.append((g, k, i_g, nxt))
+            if every_grasped:
+                held = set(int(h) for h in held_g)
+                for a_g in sorted(held - {i_g}):
+                    nxt_a = int(pred[a_g]) if pred[a_g] >= 0 else i_k
+                    if nxt_a not in held:
+                        out.append((g, k, a_g, nxt_a))
     return tuple(out)
 
 
 def build_constraints(scene, observation: dict, l_c: float, s_s: float,
-                      step: StepBound | None = None) -> ConstraintSet:
+                      step: StepBound | None = None, stretching: StretchRowParams | None = None) -> ConstraintSet:
     """The constraints of §5 at ``observation``.
 
     Args:
@@ -209,6 +258,8 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
             stretch_ratio).
         l_c: safe gripper-obstacle distance [m]; s_s: cosine of the cone half-angle.
         step: the step bound (default ``scene.step_bound``).
+        stretching: parameters of the stretching rows beyond the paper (path and pair rows, cones
+            on every grasped point at the edge of a grasp); None: the paper's cone only.
 
     When a gripper is already closer than ``l_c``, the collision row asks it to back off by at most
     half a step bound, so that the step bound and the collision rows alone always leave a command
@@ -225,9 +276,9 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
     rhs = np.where(np.linalg.norm(normal, axis=1) < 0.5, np.minimum(rhs, 0.0), rhs)
     active = float(observation["stretch_ratio"]) > scene.gamma_s
     cones = []
+    pos = observation["gripper_pos"]
     if active:
-        pos = observation["gripper_pos"]
-        for g, k, i_g, nxt in _stretch_anchors(scene):
+        for g, k, i_g, nxt in _stretch_anchors(scene, stretching is not None):
             t = points[nxt] - points[i_g]
             norm = np.linalg.norm(t)
             if norm < 1e-12:
@@ -235,7 +286,16 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
             motion = point_motion_map(points[i_g] - pos[g])
             cones.append(Cone(g, k, i_g, points[i_g].copy(), t / norm, motion, s_s))
     link_rows, link_rhs = _link_rows(observation, scene.num_grippers, l_c)
-    return ConstraintSet(scene.num_grippers, step, normal, rhs, tuple(cones), active, link_rows, link_rhs)
+    stretch = None
+    if stretching is not None:
+        gamma = float(observation["stretch_ratio"])
+        path = path_rows(scene, points, pos, gamma, d_max, stretching)
+        distance = scene.obstacle_set.signed_distance(points)[0] if scene.obstacles else None
+        pair = pair_rows(scene, points, pos, distance, d_max, stretching)
+        stretch = StretchRows(np.vstack([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),
+                              path.kind + pair.kind)
+    return ConstraintSet(scene.num_grippers, step, normal, rhs, tuple(cones), active, link_rows, link_rhs,
+                         stretch)
 
 
 def _link_rows(observation: dict, num_g: int, l_c: float) -> tuple[np.ndarray, np.ndarray]:

@@ -18,6 +18,7 @@ from controllers.models import DirectionalRigidity
 from controllers.problem import Problem
 from controllers.projection import feasible_set, project
 from controllers.registry import register
+from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,6 +29,11 @@ class DirigidParams:
         k_g, k_D, k_r: directional-rigidity gains.
         s_s: cosine of the stretching cone's half-angle.
         l_c: safe gripper-obstacle distance [m].
+        stretching: ``"rows"`` (default, beyond the paper: the paper's cone on every grasped point
+            at the edge of a grasp, plus the always-on path and pair rows of
+            :mod:`controllers.stretching_rows`) or ``"cone"`` (the paper's cone-only controller).
+        kappa, path_margin, path_cap, pair_count, pair_margin, pair_cap, anchor_distance: the
+            stretching rows' gains and margins (:class:`~controllers.stretching_rows.StretchRowParams`).
     """
 
     k_g: float = 4.0
@@ -35,12 +41,34 @@ class DirigidParams:
     k_r: float = 20.0
     s_s: float = 0.4
     l_c: float = 0.023
+    stretching: str = "rows"
+    kappa: float = 0.5
+    path_margin: float = 0.04
+    path_cap: float = 0.5
+    pair_count: int = 4
+    pair_margin: float = 0.005
+    pair_cap: float = 0.1
+    anchor_distance: float = 0.004
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.s_s < 1.0:
             raise ValueError(f"s_s is the cosine of the cone's half-angle: 0 <= s_s < 1, got {self.s_s}")
-        if self.l_c < 0 or min(self.k_g, self.k_D, self.k_r) < 0:
-            raise ValueError("l_c, k_g, k_D and k_r must be non-negative")
+        for name in ("k_g", "k_D", "k_r", "l_c", "kappa", "path_margin", "path_cap", "pair_margin", "pair_cap",
+                     "anchor_distance"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.stretching not in STRETCHING_MODES:
+            raise ValueError(f"stretching must be one of {STRETCHING_MODES}, got {self.stretching!r}")
+        if self.pair_count < 0:
+            raise ValueError(f"pair_count must be >= 0, got {self.pair_count}")
+
+    def stretch_params(self) -> StretchRowParams | None:
+        """The stretching rows' parameters, or None for the paper's cone-only controller."""
+        if self.stretching == "cone":
+            return None
+        return StretchRowParams(self.kappa, self.path_margin, self.path_cap, self.pair_count, self.pair_margin,
+                                self.pair_cap, self.anchor_distance, self.k_D, self.k_r)
 
 
 def gradient_descent(problem: Problem, constraints, start: np.ndarray, iterations: int, fd_step: float,
@@ -108,8 +136,8 @@ class DirigidPGDController(Controller):
         t0 = time.perf_counter()
         cfg = self.config
         problem = Problem(self.scene, observation, self.model)
-        cons, warm, status = feasible_set(self._previous, build_constraints(self.scene, observation, cfg.l_c,
-                                                                           cfg.s_s))
+        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params())
+        cons, warm, status = feasible_set(self._previous, full)
         # Start from the better of the previous command (warm start) and no motion, made feasible.
         starts = [warm] if cons.feasible(warm) else []
         zero, ok = project(np.zeros_like(warm), cons)

@@ -60,13 +60,13 @@ def outer_infeasible(constraints: ConstraintSet, sides: int = 16) -> bool:
 def feasible_set(start: np.ndarray, constraints: ConstraintSet) -> tuple[ConstraintSet, np.ndarray, str]:
     """The constraints to optimise under and a feasible point of them.
 
-    Normally the full set and the projection of ``start``. When no exactly feasible point is found
-    (the stretching cones conflict with a collision row under the step bound), the cones are
-    relaxed: step bound and collision, the safety constraints, always hold.
+    Normally the full set and the projection of ``start``. When the set is empty (the stretching
+    constraints conflict with a collision row under the step bound, or with each other), they are
+    relaxed in the order of :meth:`ConstraintSet.relaxations`: step bound and collision, the safety
+    constraints, always hold.
     """
-    x, ok = project(start, constraints)
-    if ok:
-        return constraints, x, "ok"
-    relaxed = constraints.without_cones()
-    x, _ = project(start, relaxed)
-    return relaxed, x, "cones relaxed (infeasible with collision and step bound)"
+    for status, cons in constraints.relaxations():
+        x, ok = project(start, cons)
+        if ok:
+            return cons, x, status
+    return cons, x, status

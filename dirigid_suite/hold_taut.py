@@ -178,3 +178,13 @@ def write_hold(out: pathlib.Path, results: dict) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "hold_taut.json").write_text(json.dumps(results, indent=1))
     plot_hold(results, out / "hold_taut.png")
+
+
+def hold_taut_experiment(out, quick: bool = False, seed: int = 0) -> dict:
+    """``dirigid reproduce``'s part: seeds ``seed .. seed + 4`` (``quick``: one seed, a 20-step
+    hold after at most 60 drive steps) into ``out/hold_taut.json`` and ``out/hold_taut.png``."""
+    seeds = (seed,) if quick else tuple(range(seed, seed + 5))
+    drive, hold = (60, 20) if quick else (300, 100)
+    results = hold_experiment(seeds, drive_steps=drive, hold_steps=hold)
+    write_hold(pathlib.Path(out), results)
+    return results

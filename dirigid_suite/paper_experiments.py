@@ -19,6 +19,7 @@ Step convention: ``metrics[k]`` of a run is the state after ``k + 1`` control st
 ``(k + 1) * dt``; "step n" below counts control steps done.
 """
 
+from dirigid_suite.hold_taut import hold_table, hold_taut_experiment
 from dirigid_suite.paper_common import (
     BENCHMARK,
     CONTROL_TASKS,
@@ -64,6 +65,8 @@ from dirigid_suite.paper_timing import (
 )
 
 __all__ = [
+    # physical fidelity
+    "hold_table", "hold_taut_experiment",
     # shared
     "BENCHMARK", "CONTROL_TASKS", "PERF_TASKS", "QUICK_STEPS", "STRETCH_TASKS", "Progress", "Variant", "Watched",
     "experiment_main", "format_table",

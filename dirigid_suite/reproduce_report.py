@@ -99,12 +99,16 @@ PAPER_NOTES = {
     "stretching": "Paper: the benchmark's gamma keeps growing past gamma_s (rope 1.1, cloth 1.1667; the cloth "
                   "tears after about 2 s) while the new controller's (s_s = 0.4) stays near it; on the cloth "
                   "s_s = 0.4, 0.6 and 0.8 all level off before a tear.",
+    "hold_taut_experiment": "Not in the paper: the object is driven taut against the obstacle, then held "
+                            "still for 100 steps. Goal: gamma's range <= 0.01, 95th-percentile vertex speed "
+                            "over the last 50 steps <= 0.02 m/s, no tear.",
     "task_performance": "Paper: both controllers reach about the same configurations (the zig path stops in "
                         "a local minimum, the two cylinders get covered).",
     "bench_controllers": "Paper (i7-8700K): benchmark 5.5, 5.4, 15.3, 3.7 ms per call; new method 34.2, 83.4, "
                          "236.3, 100.8 ms (34-236 ms) with 50.7, 143.5, 83.8, 63.3 model evaluations per call.",
 }
 PAPER_PARTS = (  # (section title, function and table names in dirigid_suite.paper_experiments)
+    ("Held taut, grippers still (physical fidelity, beyond the paper)", "hold_taut_experiment", "hold_table"),
     ("Stretching avoidance (paper Fig. 7)", "stretching", "stretching_table"),
     ("Task performance (paper Fig. 8 and 9)", "task_performance", "task_performance_table"),
     ("Computation time per controller call (paper Table I, Table II evaluations)", "bench_controllers",

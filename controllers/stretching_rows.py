@@ -1,0 +1,217 @@
+"""Stretching rows beyond the paper's cone: linear rows ``a . dq >= b`` that give stretch back.
+
+The paper's cone (Eq. 12-13) restricts the direction of the grasped points' motion once gamma
+exceeds gamma_s. Measured, that alone never removes stretch (no motion is always allowed, so a
+rope wrapped 10% over length stays there) and it switches off whenever gamma dips below gamma_s,
+when one full step pulls again. Two always-on kinds of rows fix that:
+
+- **path rows**, one per gripper pair: ``L`` is the current length of the rest shortest path from
+  ``I_g`` to ``I_k``. For a taut path, moving its ends changes ``L`` by ``-(u_g . v_g + u_k . v_k)``
+  (``u`` the unit tangents at the ends, pointing into the path; ``v`` the ends' motion) whatever is
+  wrapped in between. Row: ``u_g . v_g + u_k . v_k >= min(kappa L (gamma - gamma_t) / gamma,
+  cap d_max)`` with ``gamma_t = gamma_s - path_margin``: below ``gamma_t`` the path may lengthen by a
+  shrinking allowance, above it must shorten, with no switching.
+- **pair rows**, on the model-predicted change of ``l = |p_i - p_j|`` for the ``pair_count`` most
+  strained point pairs and every structural edge with exactly one end grasped (where the grippers
+  stretch the object first): the directional-rigidity model linearised at ``dq = 0`` with
+  ``alpha = 1``, and points within ``anchor_distance`` of an obstacle acting as fixed anchors in
+  the inverse-geodesic weights, ``theta'_ig = (1/rho_ig) / (sum_h 1/rho_ih + 1/rho_iA)`` (an
+  object caught on an obstacle is stretched between the grippers and the contact, which the
+  gripper-pair path does not see; this also covers a single gripper). With ``-a . dq`` the
+  predicted ``dl`` and ``s = l / rho_ij``: ``a . dq >= min(kappa l (s - gamma_t') / s,
+  pair_cap d_max sum_g |a_g|)``, ``gamma_t' = gamma_s - pair_margin``.
+
+Everything here is NumPy on the observation and the static scene.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+from scipy.sparse import csgraph, csr_matrix
+from scipy.spatial import distance
+
+from controllers.motion import point_motion_map
+
+STRETCHING_MODES = ("rows", "cone")
+
+
+@dataclasses.dataclass(frozen=True)
+class StretchRowParams:
+    """Gains and margins of the stretching rows (module docstring).
+
+    Attributes:
+        kappa: fraction of the excess length to give back per step [1].
+        path_margin: ``gamma_t = gamma_s - path_margin`` for the path rows.
+        path_cap: a path row asks for at most ``path_cap * d_max`` of shortening per step.
+        pair_count: the most strained point pairs that get a pair row.
+        pair_margin: ``gamma_t' = gamma_s - pair_margin`` for the pair rows.
+        pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
+        anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
+        k_D, k_r: the directional-rigidity gains of the linearised model.
+    """
+
+    kappa: float = 0.5
+    path_margin: float = 0.04
+    path_cap: float = 0.5
+    pair_count: int = 4
+    pair_margin: float = 0.005
+    pair_cap: float = 0.1
+    anchor_distance: float = 0.004
+    k_D: float = 10.0
+    k_r: float = 20.0
+
+
+@dataclasses.dataclass(frozen=True)
+class StretchRows:
+    """The rows ``a . dq >= b`` and what they are: ``kind`` per row ("path" or "pair") and the
+    rhs each row asked for (``rhs``; positive: the row demands shortening)."""
+
+    rows: np.ndarray
+    rhs: np.ndarray
+    kind: tuple[str, ...]
+
+    @classmethod
+    def empty(cls, num_grippers: int) -> StretchRows:
+        return cls(np.zeros((0, 6 * num_grippers)), np.zeros(0), ())
+
+
+@functools.lru_cache(maxsize=32)
+def _topology(scene) -> dict:
+    """Static per scene: the rest shortest paths between gripper pairs, each point's nearest grasped
+    vertex and rest geodesic per gripper, the structural edges with one end grasped."""
+    rho = scene.rest_geodesic
+    graph = csr_matrix((scene.rest_edge_lengths, (scene.edges[:, 0], scene.edges[:, 1])),
+                       shape=(scene.num_points, scene.num_points))
+    paths = []
+    for g in range(scene.num_grippers):
+        for k in range(g + 1, scene.num_grippers):
+            held_g, held_k = scene.grasped[g], scene.grasped[k]
+            sub = rho[np.ix_(held_g, held_k)]
+            a, b = np.unravel_index(np.argmin(sub), sub.shape)
+            i_g, i_k = int(held_g[a]), int(held_k[b])
+            _, pred = csgraph.dijkstra(graph, directed=False, indices=i_k, return_predecessors=True)
+            path = [i_g]
+            while path[-1] != i_k:
+                path.append(int(pred[path[-1]]))
+            paths.append((g, k, np.array(path)))
+    nearest = np.stack([np.asarray(h)[np.argmin(rho[:, h], axis=1)] for h in scene.grasped], axis=1)  # (P, G)
+    rho_g = np.stack([rho[:, h].min(axis=1) for h in scene.grasped], axis=1)  # (P, G)
+    grasped = np.zeros(scene.num_points, bool)
+    for h in scene.grasped:
+        grasped[h] = True
+    edges = scene.structural_edges
+    one_end = edges[grasped[edges[:, 0]] != grasped[edges[:, 1]]]
+    iu = np.triu_indices(scene.num_points, 1)
+    return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "grasped": grasped, "one_end": one_end,
+            "pair_i": iu[0], "pair_j": iu[1], "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
+
+
+def path_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, gamma: float, d_max: float,
+              params: StretchRowParams) -> StretchRows:
+    """One path row per gripper pair (empty with one gripper)."""
+    top = _topology(scene)
+    n = 6 * scene.num_grippers
+    gamma_t = scene.gamma_s - params.path_margin
+    rows, rhs = [], []
+    for g, k, path in top["paths"]:
+        seg = np.diff(points[path], axis=0)
+        lengths = np.linalg.norm(seg, axis=1)
+        if len(path) < 2 or lengths[0] < 1e-12 or lengths[-1] < 1e-12:
+            continue
+        length = float(lengths.sum())
+        u_g, u_k = seg[0] / lengths[0], -seg[-1] / lengths[-1]  # into the path, from each end
+        row = np.zeros(n)
+        row[6 * g : 6 * g + 6] = u_g @ point_motion_map(points[path[0]] - gripper_pos[g])
+        row[6 * k : 6 * k + 6] = u_k @ point_motion_map(points[path[-1]] - gripper_pos[k])
+        rows.append(row)
+        rhs.append(min(params.kappa * length * (gamma - gamma_t) / gamma, params.path_cap * d_max))
+    if not rows:
+        return StretchRows.empty(scene.num_grippers)
+    return StretchRows(np.array(rows), np.array(rhs), ("path",) * len(rows))
+
+
+def linear_motion(scene, points: np.ndarray, gripper_pos: np.ndarray, anchors: np.ndarray,
+                  params: StretchRowParams, which: np.ndarray) -> np.ndarray:
+    """(len(which), 3, 6G): the linearised model's ``dp_i = D_i dq`` for the points ``which``.
+
+    Directional rigidity at ``dq = 0`` with ``alpha = 1``; ``anchors`` (P,) bool marks points that
+    stay where they are and weigh as one more, fixed, "gripper" in the inverse-geodesic weights.
+    """
+    top = _topology(scene)
+    rho_g = top["rho_g"][which]  # (W, G)
+    num_g = scene.num_grippers
+    held = rho_g <= 0.0
+    with np.errstate(divide="ignore"):
+        inv = np.where(held, 0.0, 1.0 / np.where(held, 1.0, rho_g))
+        if anchors.any():
+            rho_a = scene.rest_geodesic[np.ix_(which, np.flatnonzero(anchors))].min(axis=1)
+            inv_a = np.where(rho_a > 0, 1.0 / np.maximum(rho_a, 1e-300), np.inf)
+        else:
+            inv_a = np.zeros(len(which))
+    theta = inv / (inv.sum(axis=1) + inv_a)[:, None]
+    theta[~np.isfinite(theta)] = 0.0
+    # Grasped points belong wholly to their gripper(s); anchors (not grasped) do not move.
+    any_held = held.any(axis=1)
+    theta[any_held] = held[any_held] / held[any_held].sum(axis=1, keepdims=True)
+    theta[anchors[which] & ~any_held] = 0.0
+    d = np.linalg.norm(points[top["nearest"][which]] - points[which][:, None, :], axis=2)  # (W, G)
+    beta = np.where(held, 1.0, np.minimum(1.0, d / np.where(held, 1.0, rho_g)) ** params.k_D)
+    w_r = np.exp(-params.k_r * rho_g)
+    out = np.zeros((len(which), 3, 6 * num_g))
+    for g in range(num_g):
+        lever = points[which] - gripper_pos[g]
+        skew = np.zeros((len(which), 3, 3))
+        skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -lever[:, 2], lever[:, 1], -lever[:, 0]
+        skew -= skew.transpose(0, 2, 1)
+        out[:, :, 6 * g : 6 * g + 3] = (theta[:, g] * beta[:, g])[:, None, None] * np.eye(3)
+        out[:, :, 6 * g + 3 : 6 * g + 6] = -(theta[:, g] * w_r[:, g])[:, None, None] * skew  # dth x r
+    return out
+
+
+def strained_pairs(scene, points: np.ndarray, count: int) -> np.ndarray:
+    """(<= count + E1, 2) point pairs: the ``count`` most strained (by ``|p_i - p_j| / rho_ij``) and
+    the structural edges with exactly one end grasped."""
+    top = _topology(scene)
+    pairs = [top["one_end"]]
+    if count > 0:
+        strain = distance.pdist(points) * top["inv_rho"]
+        best = np.argpartition(-strain, min(count, len(strain) - 1))[:count]
+        pairs.append(np.stack([top["pair_i"][best], top["pair_j"][best]], axis=1))
+    pairs = np.concatenate(pairs).astype(int)
+    pairs.sort(axis=1)
+    return np.unique(pairs, axis=0)
+
+
+def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
+              d_max: float, params: StretchRowParams) -> StretchRows:
+    """Pair rows on the model-predicted change of the most strained pair lengths (module docstring).
+
+    ``obstacle_distance``: (P,) signed distance of every point to the nearest (inflated) obstacle
+    [m], or None without obstacles.
+    """
+    top = _topology(scene)
+    pairs = strained_pairs(scene, points, params.pair_count)
+    if len(pairs) == 0:
+        return StretchRows.empty(scene.num_grippers)
+    anchors = np.zeros(scene.num_points, bool)
+    if obstacle_distance is not None:
+        anchors = (obstacle_distance < params.anchor_distance) & ~top["grasped"]
+    which, inverse = np.unique(pairs, return_inverse=True)
+    motion = linear_motion(scene, points, gripper_pos, anchors, params, which)
+    inverse = inverse.reshape(pairs.shape)
+    i, j = pairs[:, 0], pairs[:, 1]
+    vec = points[j] - points[i]
+    length = np.linalg.norm(vec, axis=1)
+    e = vec / np.maximum(length, 1e-12)[:, None]
+    # Predicted dl = e . (D_j - D_i) dq = -a . dq.
+    a = -np.einsum("rk,rkn->rn", e, motion[inverse[:, 1]] - motion[inverse[:, 0]])
+    block = np.linalg.norm(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)  # sum_g |a_g|
+    s = length / scene.rest_geodesic[i, j]
+    gamma_t = scene.gamma_s - params.pair_margin
+    rhs = np.minimum(params.kappa * length * (s - gamma_t) / s, params.pair_cap * d_max * block)
+    # A pair the grippers cannot change (both ends held by one gripper, or both anchored) gets no row.
+    keep = block > 1e-9
+    return StretchRows(a[keep], rhs[keep], ("pair",) * int(keep.sum()))

@@ -1,0 +1,115 @@
+"""The stretching rows beyond the paper's cone (controllers/stretching_rows.py): what they predict,
+that the controllers keep them, and how the set is relaxed when they conflict."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+import controllers
+import dirigid_suite
+from controllers.constraints import build_constraints
+from controllers.models import DirectionalRigidity
+from controllers.projection import feasible_set
+from controllers.stretching_rows import StretchRowParams, linear_motion, pair_rows, path_rows
+from dirigid_suite.transforms import quat_to_rot
+
+PARAMS = StretchRowParams()
+
+
+@functools.cache
+def _reset(domain: str, task: str):
+    env = dirigid_suite.load(domain, task, task_kwargs={"random": 0})
+    return env.task.scene, env.reset().observation
+
+
+def test_path_row_is_minus_the_length_change_of_a_straight_rope():
+    scene, obs = _reset("rope", "wrapping_cylinder")
+    points = np.asarray(obs["points"])
+    rows = path_rows(scene, points, obs["gripper_pos"], 1.0, scene.d_max, PARAMS)
+    assert rows.rows.shape == (1, 12)
+    axis = points[-1] - points[0]
+    axis /= np.linalg.norm(axis)
+    apart = np.zeros((2, 6))
+    apart[0, :3], apart[1, :3] = -0.001 * axis, 0.001 * axis  # each end 1 mm outward along the rope
+    # The path from I_0 to I_1 lengthens by ~2 mm: the row's value is minus that.
+    assert rows.rows[0] @ apart.ravel() == pytest.approx(-0.002, rel=0.05)
+    # Below gamma_t the row allows lengthening by kappa L (gamma - gamma_t) / gamma.
+    length = np.linalg.norm(np.diff(points[1:-1], axis=0), axis=1).sum()
+    gamma_t = scene.gamma_s - PARAMS.path_margin
+    assert rows.rhs[0] == pytest.approx(PARAMS.kappa * length * (1.0 - gamma_t), rel=0.05)
+
+
+def test_linear_motion_is_the_model_at_alpha_one_without_anchors():
+    scene, obs = _reset("cloth", "passing_single_pole")
+    points = np.asarray(obs["points"])
+    which = np.arange(scene.num_points)
+    motion = linear_motion(scene, points, obs["gripper_pos"], np.zeros(scene.num_points, bool), PARAMS, which)
+    model = DirectionalRigidity(k_g=0.0, k_D=PARAMS.k_D, k_r=PARAMS.k_r)  # k_g = 0: alpha = 1
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        dq = rng.normal(scale=0.003, size=12)
+        expected = model.predict(points, scene.rest_geodesic, scene.grasped, obs["gripper_pos"],
+                                 quat_to_rot(obs["gripper_quat"]), dq)
+        np.testing.assert_allclose(np.einsum("pkn,n->pk", motion, dq), expected, atol=1e-12)
+
+
+def test_anchored_points_do_not_move_and_shield_what_lies_beyond():
+    scene, obs = _reset("rope", "wrapping_cylinder")
+    points = np.asarray(obs["points"])
+    which = np.arange(scene.num_points)
+    anchors = np.zeros(scene.num_points, bool)
+    anchors[15] = True
+    free = linear_motion(scene, points, obs["gripper_pos"], np.zeros_like(anchors), PARAMS, which)
+    held = linear_motion(scene, points, obs["gripper_pos"], anchors, PARAMS, which)
+    assert not held[15].any()
+    assert np.all(np.abs(held[10]).sum() < np.abs(free[10]).sum())  # nearer the anchor: moves less
+    np.testing.assert_allclose(held[0], free[0])  # a grasped point moves rigidly with its gripper
+
+
+def test_pair_rows_skip_pairs_held_by_one_gripper_and_ask_to_shorten_only_when_strained():
+    scene, obs = _reset("cloth", "passing_single_pole")
+    points = np.asarray(obs["points"])
+    rows = pair_rows(scene, points, obs["gripper_pos"], None, scene.d_max, PARAMS)
+    assert len(rows.rhs) > 0
+    assert np.all(np.linalg.norm(rows.rows, axis=1) > 1e-9)
+    assert np.all(rows.rhs <= 0)  # at rest no pair is strained past gamma_s - pair_margin
+    # The free part stretched 30% along x away from the (rigid) grasps: strained pairs must shorten.
+    held = np.zeros(scene.num_points, bool)
+    held[np.concatenate(scene.grasped)] = True
+    stretched = points.copy()
+    x0 = obs["gripper_pos"][0, 0]
+    stretched[~held, 0] = x0 + 1.3 * (points[~held, 0] - x0)
+    rows = pair_rows(scene, stretched, obs["gripper_pos"], None, scene.d_max, PARAMS)
+    assert np.any(rows.rhs > 0)
+
+
+@pytest.mark.parametrize("name", ["dirigid", "dirigid_pgd"])
+def test_commands_keep_the_rows_or_say_which_were_relaxed(name):
+    scene, obs = _reset("rope", "wrapping_cylinder")
+    ctrl = controllers.make(name)
+    ctrl.reset(scene)
+    # The same state seen as strained: gamma above gamma_s, so the rows ask the path to shorten.
+    strained = dict(obs, stretch_ratio=np.float64(scene.gamma_s + 0.1))
+    dq = ctrl(strained)
+    full = build_constraints(scene, strained, ctrl.config.l_c, ctrl.config.s_s, stretching=ctrl.config.stretch_params())
+    cons, _, status = feasible_set(np.zeros(12), full)
+    assert status == ctrl.last_info.status
+    assert cons.violation(dq).max() <= 1e-9
+    path = [k for k, kind in enumerate(cons.stretch.kind) if kind == "path"]
+    if status == "ok":
+        assert cons.stretch.rows[path[0]] @ dq >= cons.stretch.rhs[path[0]] - 1e-9 > 0  # shortens
+
+
+def test_relaxations_end_at_the_safety_rows_and_each_admits_what_it_claims():
+    scene, obs = _reset("rope", "wrapping_cylinder")
+    strained = dict(obs, stretch_ratio=np.float64(scene.gamma_s + 0.5))
+    full = build_constraints(scene, strained, 0.023, 0.4, stretching=PARAMS)
+    levels = list(full.relaxations())
+    assert levels[0][0] == "ok" and levels[-1][1].stretch is None and not levels[-1][1].cones
+    for status, cons in levels[1:]:
+        if cons.stretch is not None:
+            assert np.all(cons.stretch.rhs <= 0), status  # relaxed rows never ask to shorten
+            assert cons.feasible(np.zeros(12)), status  # ... so no motion satisfies them
