@@ -3,10 +3,11 @@
 Weighted damped least squares on the diminishing-rigidity Jacobian toward the desired motion plus a
 stretching-correction term, over the step bound, with obstacle avoidance by null-space projection.
 As in the authors' experiments (their ``optimization_enabled`` path,
-``minSquaredNormSE3VelocityConstraints``) the least squares is solved under the step bound by default; ``solve="clamp"`` solves it
-unconstrained and clamps the answer (their other path, ``ClampGripperPoseDeltas``). The answer is clamped into the step set shared by every controller
-(:class:`dirigid_suite.step_bound.StepBound`: the authors' ``ClampGripperPoseDeltas`` in their
-rotation-weighted step norm, after capping rotation at the wrist-speed bound).
+``minSquaredNormSE3VelocityConstraints``), the least squares is solved over the step set by default;
+``solve="clamp"`` solves it unconstrained and clamps the answer into the step set (their other path,
+``ClampGripperPoseDeltas``). The step set is the one every controller shares
+(:class:`dirigid_suite.step_bound.StepBound`: the authors' rotation-weighted step norm, plus a
+wrist-speed bound on rotation, which is ours).
 """
 
 from __future__ import annotations
