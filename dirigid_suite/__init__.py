@@ -9,12 +9,18 @@
 
 from __future__ import annotations
 
-from dirigid_suite import cloth, rope
-from dirigid_suite.desired_motion import cache_dir, clear_cache
-from dirigid_suite.environment import Environment
-from dirigid_suite.loading import load_scene
-from dirigid_suite.scene import Scene
-from dirigid_suite.spec import (
+# Headless by default: the OpenGL backend is chosen before anything imports MuJoCo or dm_control
+# (the one deliberate import-time effect of the package; a MUJOCO_GL the user set is kept).
+from dirigid_suite.headless import choose_gl_backend
+
+choose_gl_backend()
+
+from dirigid_suite import cloth, rope  # noqa: E402
+from dirigid_suite.desired_motion import cache_dir, clear_cache  # noqa: E402
+from dirigid_suite.environment import Environment  # noqa: E402
+from dirigid_suite.loading import load_scene  # noqa: E402
+from dirigid_suite.scene import Scene  # noqa: E402
+from dirigid_suite.spec import (  # noqa: E402
     Bounds,
     GoalSpec,
     GripperSpec,
@@ -23,7 +29,7 @@ from dirigid_suite.spec import (
     SceneSpec,
     ScriptSegment,
 )
-from dirigid_suite.task import TaskConfig
+from dirigid_suite.task import TaskConfig  # noqa: E402
 
 _DOMAINS = {"rope": rope, "cloth": cloth}
 
@@ -31,6 +37,14 @@ ALL_TASKS: tuple[tuple[str, str], ...] = tuple(
     (domain, task) for domain, module in _DOMAINS.items() for task in module.SUITE
 )
 TASKS_BY_DOMAIN: dict[str, tuple[str, ...]] = {d: tuple(m.SUITE) for d, m in _DOMAINS.items()}
+
+
+def scene_spec(domain_name: str, task_name: str) -> SceneSpec:
+    """The :class:`SceneSpec` of a registered task (without building it)."""
+    if domain_name not in _DOMAINS or task_name not in _DOMAINS[domain_name].SCENES:
+        raise ValueError(f"unknown task {domain_name}.{task_name}; valid: "
+                         + ", ".join(f"{d}.{t}" for d, t in ALL_TASKS))
+    return _DOMAINS[domain_name].SCENES[task_name]()
 
 
 def load(domain_name: str, task_name: str, task_kwargs=None, environment_kwargs=None) -> Environment:
@@ -53,6 +67,6 @@ def load(domain_name: str, task_name: str, task_kwargs=None, environment_kwargs=
 
 __all__ = [
     "ALL_TASKS", "TASKS_BY_DOMAIN", "Bounds", "Environment", "GoalSpec", "GripperSpec", "ObjectSpec",
-    "Obstacle", "Scene", "SceneSpec", "ScriptSegment", "TaskConfig", "cache_dir", "clear_cache", "load",
+    "Obstacle", "Scene", "SceneSpec", "ScriptSegment", "TaskConfig", "cache_dir", "clear_cache", "load", "scene_spec",
     "load_scene",
 ]

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import argparse
 import ast
+import os
+import pathlib
 import sys
-import time
 
 import numpy as np
 
@@ -24,11 +25,52 @@ def _parse_set(items: list[str]) -> dict:
         if "=" not in item:
             raise argparse.ArgumentTypeError(f"--set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
+        if value.strip().lower() in ("nan", "inf", "+inf", "-inf"):  # floats literal_eval does not read
+            out[key.strip()] = float(value)
+            continue
         try:
             out[key.strip()] = ast.literal_eval(value)
         except (ValueError, SyntaxError):
             out[key.strip()] = value
     return out
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def _writable_file(parser, path: str | None, option: str) -> None:
+    """Fail now (before any expensive work) if ``path`` cannot be written."""
+    if path is None:
+        return
+    folder = pathlib.Path(path).resolve().parent
+    if not folder.is_dir():
+        parser.error(f"{option} {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        parser.error(f"{option} {path}: the folder {folder} is not writable")
+
+
+def _writable_folder(parser, path: str, option: str) -> None:
+    """Create ``path`` if needed; fail now if that is impossible or it is not writable."""
+    try:
+        pathlib.Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parser.error(f"{option} {path}: cannot create it ({exc.strerror or exc})")
+    if not os.access(path, os.W_OK):
+        parser.error(f"{option} {path}: not writable")
+
+
+def _scripted_tasks() -> list[str]:
+    """The registered tasks that have a scripted command (what ``--controller scripted`` replays)."""
+    import dirigid_suite
+
+    return [f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS if dirigid_suite.scene_spec(d, t).script]
 
 
 def _csv(text: str) -> list[str]:
@@ -47,20 +89,14 @@ def _cmd_list(args, parser) -> int:
     import dirigid_suite
 
     print("tasks:")
+    scripted = set(_scripted_tasks())
     for domain, task in dirigid_suite.ALL_TASKS:
-        print(f"  {domain} {task}")
+        note = "  (has a scripted command: --controller scripted)" if f"{domain}.{task}" in scripted else ""
+        print(f"  {domain} {task}{note}")
     print("controllers:")
     for name in controllers.available():
         print(f"  {name}")
     return 0
-
-
-def _progress(step: int, total: int, started: float, stream=sys.stderr) -> None:
-    width = 30
-    done = int(width * step / max(total, 1))
-    rate = step / max(time.perf_counter() - started, 1e-9)
-    stream.write(f"\r[{'#' * done}{'.' * (width - done)}] {step}/{total} steps  {rate:6.1f} steps/s")
-    stream.flush()
 
 
 def _cmd_run(args, parser) -> int:
@@ -74,22 +110,43 @@ def _cmd_run(args, parser) -> int:
         )
     if args.controller not in controllers.available():
         parser.error(f"unknown controller {args.controller!r}; valid: {', '.join(controllers.available())}")
+    if args.controller == "scripted" and not dirigid_suite.scene_spec(args.domain, args.task).script:
+        parser.error(f"{args.domain}.{args.task} has no scripted command; tasks with one: "
+                     + ", ".join(_scripted_tasks()))
+    _writable_file(parser, args.rrd, "--rrd")
     try:
         overrides = _parse_set(args.set or [])
         ctrl = controllers.make(args.controller, **overrides)
-    except (ValueError, argparse.ArgumentTypeError) as exc:
+    except (ValueError, TypeError, argparse.ArgumentTypeError) as exc:
         parser.error(str(exc))
+    show = not args.quiet and sys.stderr.isatty()
+    if show:
+        print(f"building {args.domain}.{args.task} ({args.gripper}) and settling the object ...", file=sys.stderr)
     task_kwargs = {"random": args.seed, "gripper": args.gripper}
     env = dirigid_suite.load(args.domain, args.task, task_kwargs=task_kwargs)
     steps = args.steps if args.steps is not None else env.task.time_limit_steps
-    started = time.perf_counter()
-    show = not args.quiet and sys.stderr.isatty()
-    result = run_episode(
-        env, ctrl, steps=steps, rrd_path=args.rrd, seed=args.seed,
-        on_step=(lambda k: _progress(k, steps, started)) if show else None,
-    )
+    bar = None
     if show:
-        sys.stderr.write("\n")
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, unit="step", file=sys.stderr, dynamic_ncols=True, desc=f"{args.controller}")
+    done = [0]
+
+    def on_step(k: int) -> None:
+        done[0] = k
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        result = run_episode(env, ctrl, steps=steps, rrd_path=args.rrd, seed=args.seed, on_step=on_step)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        where = f"; the recording {args.rrd} is readable up to there" if args.rrd else ""
+        print(f"interrupted after {done[0]} of {steps} steps{where}", file=sys.stderr)
+        return 130
+    if bar is not None:
+        bar.close()
     print(result.summary_table())
     if args.rrd:
         print(f"recording: {args.rrd}  (open with: rerun {args.rrd})")
@@ -111,13 +168,14 @@ def _cmd_compare(args, parser) -> int:
     if not ctrls:
         parser.error("--controllers needs at least one name")
     _check_names(parser, tasks, ctrls)
+    _writable_folder(parser, args.out, "--out")
     rows = experiments.compare(ctrls, tasks, args.seeds, steps=args.steps, workers=args.workers, out=args.out,
                                record=args.record, resume=args.resume, gripper=args.gripper)
     metrics = ("steps", "final_task_error", "max_stretch_ratio", "max_penetration", "mean_solve_time_ms")
     print(experiments.markdown_table(experiments.summarise(rows, metrics), ("task", "controller", "episodes",
                                                                             *metrics)))
-    print(f"results: {args.out}/results.csv; plots: {args.out}/final_task_error.png, "
-          f"{args.out}/max_stretch_ratio.png")
+    out = pathlib.Path(args.out)
+    print(f"results: {out / 'results.csv'}; plots: {out / 'final_task_error.png'}, {out / 'max_stretch_ratio.png'}")
     return 1 if any(r.get("error") for r in rows) else 0
 
 
@@ -134,6 +192,7 @@ def _cmd_bench(args, parser) -> int:
 def _cmd_reproduce(args, parser) -> int:
     tasks = _csv(args.tasks) if args.tasks else None
     _check_names(parser, tasks or ())
+    _writable_folder(parser, args.out, "--out")
     report, failed = experiments.reproduce(args.out, quick=args.quick, steps=args.steps, workers=args.workers,
                                            seed=args.seed, tasks=tasks)
     print(f"report: {report}")
@@ -148,12 +207,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("list", help="list tasks and controllers")
     p.set_defaults(handler=_cmd_list, parser=p)
 
-    p = sub.add_parser("run", help="run one episode and print its metrics")
-    p.add_argument("domain")
-    p.add_argument("task")
-    p.add_argument("--controller", default="zero")
+    p = sub.add_parser("run", help="run one episode and print its metrics",
+                       description="Run one episode of a registered task (DOMAIN TASK, e.g. `rope wrapping_cylinder`; "
+                                   "`dirigid list` shows them) with a controller, print its metrics and optionally "
+                                   "write a Rerun recording.",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("domain", help="rope or cloth")
+    p.add_argument("task", help="a task of that domain (dirigid list)")
+    p.add_argument("--controller", default="zero", help="a registered controller (dirigid list)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="controller option (repeatable)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0, help="episode seed (start pose, vertex noise)")
     p.add_argument("--steps", type=int, default=None, help="control steps (default: the task's limit)")
     p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
     p.add_argument("--rrd", default=None, help="write a Rerun recording to this path")
@@ -175,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="simulation speed of each task (zero controller)")
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids (default: all)")
     p.add_argument("--steps", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.set_defaults(handler=_cmd_bench, parser=p)
 
     p = sub.add_parser("reproduce", help="the paper's experiments into OUT/REPORT.md")
@@ -186,7 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "episodes (and in a --tasks comparison); the paper's controller experiments then run "
                    "shortened, as with --quick")
     p.add_argument("--workers", type=int, default=1, help="worker processes for the controller episodes")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids to restrict the run to")
     p.set_defaults(handler=_cmd_reproduce, parser=p)
     return parser

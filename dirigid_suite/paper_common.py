@@ -103,6 +103,17 @@ def _write_json(data: dict, path: pathlib.Path) -> dict:
     return data
 
 
+def _agg_figure(**kwargs):
+    """A :class:`matplotlib.figure.Figure` on its own Agg canvas: it draws to files and to pixel
+    buffers (``canvas.buffer_rgba()``) with no display and without touching pyplot's backend."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 class _Figures:
     """The few pyplot calls the figures use, on matplotlib's object API.
 
@@ -112,16 +123,12 @@ class _Figures:
 
     @staticmethod
     def subplots(*args, figsize=None, layout=None, **kwargs):
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=figsize, layout=layout)
+        fig = _agg_figure(figsize=figsize, layout=layout)
         return fig, fig.subplots(*args, **kwargs)
 
     @staticmethod
     def figure(figsize=None, dpi=None):
-        from matplotlib.figure import Figure
-
-        return Figure(figsize=figsize, dpi=dpi)
+        return _agg_figure(figsize=figsize, dpi=dpi)
 
     @staticmethod
     def imsave(path, image) -> None:

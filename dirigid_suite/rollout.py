@@ -37,6 +37,7 @@ class EpisodeResult:
     unstable: bool
     success: bool
     wall_time_s: float
+    ended: str = ""  # why the episode ended: "torn", "unstable", "success", "time limit" or "step limit"
 
     def final(self) -> dict[str, float]:
         """Headline numbers of the episode."""
@@ -56,7 +57,7 @@ class EpisodeResult:
         return out
 
     def summary_table(self) -> str:
-        rows = [("task", self.task), ("controller", self.controller)]
+        rows = [("task", self.task), ("controller", self.controller), ("ended", self.ended)]
         rows += [(k, f"{v:.6g}") for k, v in self.final().items()]
         width = max(len(k) for k, _ in rows)
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
@@ -119,6 +120,17 @@ def run_episode(env, controller, steps: int | None = None, rrd_path: str | None 
             recorder.close()
     last = ts.observation
     n = len(history["stretch_ratio"])
+    success = env.task.success(env.physics)
+    if bool(last["unstable"]):
+        ended = "unstable (the simulation diverged)"
+    elif bool(last["torn"]) and ts.last():
+        ended = "torn"
+    elif ts.last():
+        ended = "time limit"
+    else:
+        ended = "step limit"
+    if success:
+        ended += ", task solved"
     return EpisodeResult(
         task=env.task.spec.name,
         controller=getattr(controller, "name", type(controller).__name__),
@@ -127,6 +139,7 @@ def run_episode(env, controller, steps: int | None = None, rrd_path: str | None 
         steps=n,
         torn=bool(last["torn"]),
         unstable=bool(last["unstable"]),
-        success=env.task.success(env.physics),
+        success=success,
         wall_time_s=time.perf_counter() - started,
+        ended=ended,
     )

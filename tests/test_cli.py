@@ -137,7 +137,7 @@ def test_reproduce_runs_the_paper_experiment_functions(tmp_path, monkeypatch):
     report, failed = experiments.reproduce(tmp_path, quick=True, seed=3, log=lambda m: None)
     text = report.read_text()
     assert not failed
-    assert [c[0] for c in calls] == ["stretching", "task_performance", "bench_controllers"]
+    assert [c[0] for c in calls] == ["hold_taut_experiment", "stretching", "task_performance", "bench_controllers"]
     assert all(quick and seed == 3 for _, quick, seed in calls)
     for _, name, _ in experiments.PAPER_PARTS:
         assert f"table of {name}" in text
