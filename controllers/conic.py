@@ -10,29 +10,37 @@ Every constraint of a :class:`~controllers.constraints.ConstraintSet` is a cone 
 - the collision, link and stretching rows ``a . dq >= b``: the non-negative cone.
 
 :func:`solve_qp` minimises ``1/2 dq' H dq + g' dq`` over that set exactly (no pyramids, no tangent
-cuts). The problem is posed in ``x = dq / d_max`` so that Clarabel sees numbers of order one, and
-every constraint is tightened by ``tighten`` (in ``dq`` units) so that the answer passes the exact
-check :meth:`ConstraintSet.violation` despite the solver's own tolerance.
+cuts). The problem is posed in ``x = dq / d_max``, and every constraint is tightened by ``tighten``
+(in ``dq`` units) so that the answer passes the exact check :meth:`ConstraintSet.violation` despite
+the solver's own tolerance. :class:`ConicQP` keeps one Clarabel problem for a sequence of QPs over
+sets of one structure (Gauss-Newton's subproblems, then the next states'), updating its data in
+place, and bounds a QP's minimum from the last dual without solving it
+(:meth:`ConicQP.lower_bound`); :class:`ConicQPCache` keeps one per structure.
 """
 
 from __future__ import annotations
+
+import functools
 
 import clarabel
 import numpy as np
 from scipy import sparse
 
 from controllers.constraints import ConstraintSet
+from dirigid_suite.step_bound import StepBound
 
 _INFEASIBLE = (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible)
 _SOLVED = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 
 
-def _settings() -> clarabel.DefaultSettings:
+def _settings(tol: float = 1e-10) -> clarabel.DefaultSettings:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.max_threads = 1  # a dozen variables: threads only cost
-    settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
-    settings.tol_feas = 1e-10
+    settings.tol_gap_abs = settings.tol_gap_rel = tol
+    settings.tol_feas = tol
+    settings.presolve_enable = False  # required for data updates (ConicQP); nothing to presolve here
+    settings.input_sparse_dropzeros = False  # keep P's explicit zeros: its pattern must not change
     return settings
 
 
@@ -41,51 +49,235 @@ def conic_rows(cons: ConstraintSet, tighten: float = 1e-9) -> tuple[np.ndarray, 
     (each constraint tightened by ``tighten`` [m]).
 
     Order of the blocks: linear rows (one non-negative cone), then per gripper the step SOC(7) and
-    the rotation SOC(4), then one SOC(4) per stretching cone.
+    the rotation SOC(4), then one SOC(4) per stretching cone. Rows are in metres (``d_max x``): with
+    rows of order one instead, Clarabel took 4% more iterations on the Gauss-Newton subproblems.
     """
-    step = cons.step
-    d = step.d_max
+    d = cons.d_max
     n = 6 * cons.num_grippers
     blocks_a, blocks_b, cones = [], [], []
     a_lin, b_lin = cons.linear_rows()
-    half_rows, half_rhs = [], []
-    for k in cons.cones:
-        if k.cos_half <= 0.0:  # a half-angle of 90 degrees: the half-space u . v >= 0
-            row = np.zeros(n)
-            row[6 * k.gripper : 6 * k.gripper + 6] = k.axis @ k.motion_map
-            half_rows.append(row)
-            half_rhs.append(0.0)
-    if half_rows:
-        a_lin, b_lin = np.vstack([a_lin, half_rows]), np.concatenate([b_lin, half_rhs])
+    halves = [k for k in cons.cones if k.cos_half <= 0.0]  # half-angle 90 degrees: u . v >= 0
+    if halves:
+        rows = np.zeros((len(halves), n))
+        for r, k in enumerate(halves):
+            rows[r, 6 * k.gripper : 6 * k.gripper + 6] = k.axis @ k.motion_map
+        a_lin, b_lin = np.vstack([a_lin, rows]), np.concatenate([b_lin, np.zeros(len(halves))])
     if len(b_lin):
-        # a . dq >= b + t  <=>  (b + t) - (a d) . x <= 0  <=>  s = -(b + t) + (a d) . x >= 0
-        blocks_a.append(-a_lin * d)
-        blocks_b.append(-(b_lin + tighten))
+        # a . dq >= b + t  <=>  s = a . x - (b + t) / d >= 0
+        blocks_a.append(-a_lin)
+        blocks_b.append(-(b_lin + tighten) / d)
         cones.append(clarabel.NonnegativeConeT(len(b_lin)))
-    scale = step.scale
-    for g in range(cons.num_grippers):
-        cols = slice(6 * g, 6 * g + 6)
-        a = np.zeros((7, n))
-        a[1:, cols] = -np.diag(scale) * d
-        blocks_a.append(a)
-        blocks_b.append(np.r_[d - tighten, np.zeros(6)])
-        cones.append(clarabel.SecondOrderConeT(7))
-        a = np.zeros((4, n))
-        a[1:, 6 * g + 3 : 6 * g + 6] = -np.eye(3) * d
-        blocks_a.append(a)
-        blocks_b.append(np.r_[step.max_rotation - tighten, np.zeros(3)])
-        cones.append(clarabel.SecondOrderConeT(4))
+    step_a, step_b, step_cones = _step_rows(cons.num_grippers, cons.step, tighten)
+    blocks_a.append(step_a)
+    blocks_b.append(step_b)
+    cones += step_cones
     for k in cons.cones:
         if k.cos_half <= 0.0:
             continue
         # [u . v ; c' v] in SOC, c' = c (1 + 1e-6): slightly inside the exact cone, zero still in it.
         m = np.zeros((3, n))
-        m[:, 6 * k.gripper : 6 * k.gripper + 6] = k.motion_map * d
-        a = np.vstack([-(k.axis @ m)[None], -k.cos_half * (1.0 + 1e-6) * m])
-        blocks_a.append(a)
+        m[:, 6 * k.gripper : 6 * k.gripper + 6] = k.motion_map
+        blocks_a.append(np.vstack([-(k.axis @ m)[None], -k.cos_half * (1.0 + 1e-6) * m]))
         blocks_b.append(np.zeros(4))
         cones.append(clarabel.SecondOrderConeT(4))
-    return np.vstack(blocks_a), np.concatenate(blocks_b), cones
+    return d * np.vstack(blocks_a), d * np.concatenate(blocks_b), cones
+
+
+@functools.lru_cache(maxsize=16)
+def _step_rows(num_g: int, step: StepBound, tighten: float) -> tuple[np.ndarray, np.ndarray, list]:
+    """The step-bound blocks of :func:`conic_rows` (they depend on the bound only): per gripper
+    ``[1 - t/d ; scale * x_g]`` in SOC(7) and ``[max_rotation/d - t/d ; x_rot]`` in SOC(4)."""
+    d = step.d_max
+    n = 6 * num_g
+    a = np.zeros((11 * num_g, n))
+    b = np.zeros(11 * num_g)
+    for g in range(num_g):
+        o = 11 * g
+        a[o + 1 : o + 7, 6 * g : 6 * g + 6] = -np.diag(step.scale)
+        b[o] = 1.0 - tighten / d
+        a[o + 8 : o + 11, 6 * g + 3 : 6 * g + 6] = -np.eye(3)
+        b[o + 7] = (step.max_rotation - tighten) / d
+    a.flags.writeable = b.flags.writeable = False  # shared by every call
+    return a, b, [clarabel.SecondOrderConeT(7), clarabel.SecondOrderConeT(4)] * num_g
+
+
+def _structure(cons: ConstraintSet, num_rows: int) -> tuple:
+    """What fixes the pattern of :func:`conic_rows`'s ``A`` (``num_rows`` rows): the command size, the
+    number of linear rows, the gripper of each stretching SOC (its rows touch that gripper's columns
+    only), and the step bound (its rows are fixed)."""
+    socs = tuple(k.gripper for k in cons.cones if k.cos_half > 0.0)
+    num_lin = num_rows - 11 * cons.num_grippers - 4 * len(socs)
+    return 6 * cons.num_grippers, num_lin, socs, cons.step
+
+
+def _pattern(structure: tuple) -> np.ndarray:
+    """(m, n) bool, the fixed pattern of ``A`` for a structure: the linear rows dense (any row may touch
+    any gripper), the step and rotation SOCs and the stretching SOCs their gripper's block."""
+    n, num_lin, socs, _ = structure
+    num_g = n // 6
+    rows = [np.ones((num_lin, n), bool)]
+    for g in range(num_g):
+        block = np.zeros((11, n), bool)
+        block[1:7, 6 * g : 6 * g + 6] = np.eye(6, dtype=bool)
+        block[8:, 6 * g + 3 : 6 * g + 6] = np.eye(3, dtype=bool)
+        rows.append(block)
+    for g in socs:
+        block = np.zeros((4, n), bool)
+        block[:, 6 * g : 6 * g + 6] = True
+        rows.append(block)
+    return np.vstack(rows)
+
+
+class ConicQP:
+    """``min 1/2 x' P x + q' x`` over the exact set of a :class:`ConstraintSet`, in ``x = dq / d_max``,
+    on one Clarabel problem re-solved for new data.
+
+    ``P`` has a fixed pattern, its whole upper triangle, and ``A`` the pattern of its constraint
+    structure (:func:`_pattern`, explicit zeros kept), so that after the first :meth:`solve` new values
+    of ``P``, ``q`` (each Gauss-Newton iteration) and of ``A``, ``b`` (a new state with the same
+    structure, :class:`ConicQPCache`) only go to ``DefaultSolver.update`` (presolve off, zeros not
+    dropped) instead of a new setup (measured at 12 variables: setup 40 us plus 37 us of
+    dense-to-sparse conversion, against 6 us for an update and about 100 us for a solve).
+    """
+
+    def __init__(self, cons: ConstraintSet, tighten: float = 1e-9, tol: float = 1e-10, rows: tuple | None = None):
+        """cons: the set; tighten: as :func:`conic_rows`; tol: Clarabel's gap and feasibility
+        tolerances; rows: ``conic_rows(cons, tighten)`` if already computed."""
+        self.tighten, self.tol = tighten, tol
+        a, b, cones = conic_rows(cons, tighten) if rows is None else rows
+        self.structure = _structure(cons, len(b))
+        n = self.structure[0]
+        self.size = n
+        cols, rows = np.nonzero(_pattern(self.structure).T)  # column-major order of the pattern
+        self._a_rows, self._a_cols = rows, cols
+        self._a_indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))]
+        self._cones = cones
+        self._a_shape = a.shape
+        self._layout()
+        self._set_values(a, b)
+        # Column-major upper triangle of P: column j holds rows 0..j.
+        self._p_cols = np.repeat(np.arange(n), np.arange(1, n + 1))
+        self._p_rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+        self._p_indptr = np.r_[0, np.cumsum(np.arange(1, n + 1))]
+        self._solver = None
+        self.solves, self.iterations = 0, 0  # solves and interior-point iterations, for reports
+        self._z = None  # the last solve's dual, for lower_bound
+
+    def _layout(self) -> None:
+        """Where the blocks of :func:`conic_rows` sit, for :meth:`lower_bound`."""
+        n, num_lin, socs, step = self.structure
+        num_g = n // 6
+        d = step.d_max
+        # Step SOCs: rows num_lin + 11 g (norm) and + 7 (rotation), radii in x units after tightening.
+        self._step_heads = num_lin + 11 * np.arange(num_g)
+        self._rot_heads = self._step_heads + 7
+        self._d = d  # the rows' scale (conic_rows: metres)
+        self._radius = 1.0 - self.tighten / d
+        self._rot_radius = (step.max_rotation - self.tighten) / d
+        self._scale2 = step.scale**2
+        self._lin = np.arange(num_lin)
+        self._soc_rows = num_lin + 11 * num_g + np.arange(4 * len(socs))
+
+    def _set_values(self, a: np.ndarray, b: np.ndarray) -> None:
+        values = a[self._a_rows, self._a_cols]
+        if np.count_nonzero(values) != np.count_nonzero(a):
+            raise ValueError("constraint rows outside their structure's pattern")
+        self._a_values, self._b = values, b
+        self._a_lin, self._a_soc = a[: len(self._lin)], a[len(b) - len(self._soc_rows) :]
+        self._new_rows = True
+        self._dual = None  # lower_bound's terms depend on the rows
+
+    def solve(self, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """``argmin 1/2 x' P x + q' x`` over the set (scaled units).
+
+        Args:
+            p: (n, n) symmetric positive semi-definite; q: (n,).
+
+        Returns:
+            ``(x, status)`` as :func:`solve_qp` (``x`` in scaled units, None unless ``"ok"``).
+        """
+        values = np.asarray(p, float)[self._p_rows, self._p_cols]
+        q = np.asarray(q, float)
+        if self._solver is None:
+            pm = sparse.csc_matrix((values, self._p_rows, self._p_indptr), shape=(self.size, self.size))
+            am = sparse.csc_matrix((self._a_values, self._a_rows, self._a_indptr), shape=self._a_shape)
+            self._solver = clarabel.DefaultSolver(pm, q, am, self._b, self._cones, _settings(self.tol))
+        elif self._new_rows:
+            self._solver.update(P=values, q=q, A=self._a_values, b=self._b)
+        else:
+            self._solver.update(P=values, q=q)
+        self._new_rows = False
+        solution = self._solver.solve()
+        self.solves += 1
+        self.iterations += solution.iterations
+        if solution.status in _INFEASIBLE:
+            return None, "infeasible"
+        if solution.status not in _SOLVED:
+            return None, f"clarabel: {solution.status}"
+        self._z, self._dual = np.asarray(solution.z, float), None
+        return np.asarray(solution.x, float), "ok"
+
+    def lower_bound(self, p: np.ndarray, q: np.ndarray) -> float:
+        """A lower bound on ``min 1/2 x' P x + q' x`` over the (tightened) set, without a solve.
+
+        Lagrangian relaxation with the last solve's dual ``z`` (any ``z`` in the dual cone gives a
+        bound, for any data): the linear and stretching rows keep their linear term ``z'(A x - b)``;
+        each step-bound SOC ``|S x_g| <= r`` becomes the quadratic ``lam/2 (|S x_g|^2 - r^2) <= 0``
+        with ``lam = z_0 d_max / r`` (equal gradients on the boundary), which keeps the relaxed
+        Hessian ``P + sum lam S^2`` well conditioned where ``P`` is nearly singular. -inf before any solve.
+        """
+        if self._z is None:
+            return -np.inf
+        if self._dual is None:
+            self._dual = self._dual_terms()
+        diag, atz, const = self._dual
+        k = np.asarray(p, float) + np.diag(diag)
+        rho = np.asarray(q, float) + atz
+        try:
+            y = np.linalg.solve(k, rho)
+        except np.linalg.LinAlgError:
+            return -np.inf
+        return const - 0.5 * float(rho @ y)
+
+    def _dual_terms(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The data-independent part of :meth:`lower_bound` for the stored dual and constraint rows:
+        the relaxed Hessian's diagonal (n,), ``A_o' z_o`` (n,) and the constant."""
+        z = self._z
+        z_lin = np.maximum(z[self._lin], 0.0)  # into the dual cones: the non-negative orthant
+        z_soc = z[self._soc_rows].reshape(-1, 4)  # and the (self-dual) SOCs, radially
+        head = np.maximum(z_soc[:, 0], 0.0)
+        tail = np.sqrt(np.einsum("kj,kj->k", z_soc[:, 1:], z_soc[:, 1:]))
+        z_soc = np.hstack([head[:, None], z_soc[:, 1:] * np.minimum(1.0, head / np.maximum(tail, 1e-300))[:, None]])
+        lam = np.maximum(z[self._step_heads], 0.0) * (self._d / self._radius)
+        lam_rot = np.maximum(z[self._rot_heads], 0.0) * (self._d / self._rot_radius)
+        diag = np.outer(lam, self._scale2)
+        diag[:, 3:] += lam_rot[:, None]
+        atz = self._a_lin.T @ z_lin + self._a_soc.T @ z_soc.ravel()
+        const = -float(self._b[self._lin] @ z_lin) - 0.5 * (float(lam.sum()) * self._radius**2
+                                                             + float(lam_rot.sum()) * self._rot_radius**2)
+        return diag.ravel(), atz, const
+
+
+class ConicQPCache:
+    """One :class:`ConicQP` per constraint structure, kept across states (a controller's episode):
+    a state whose structure was seen re-uses that solver with new ``A``, ``b``."""
+
+    def __init__(self, tighten: float = 1e-9, tol: float = 1e-10, max_size: int = 8):
+        self.tighten, self.tol, self.max_size = tighten, tol, max_size
+        self._qps: dict = {}
+
+    def get(self, cons: ConstraintSet) -> ConicQP:
+        """A :class:`ConicQP` posed over ``cons``."""
+        rows = conic_rows(cons, self.tighten)
+        key = _structure(cons, len(rows[1]))
+        qp = self._qps.get(key)
+        if qp is None:
+            if len(self._qps) >= self.max_size:
+                self._qps.pop(next(iter(self._qps)))
+            qp = self._qps[key] = ConicQP(cons, self.tighten, self.tol, rows)
+        else:
+            qp._set_values(rows[0], rows[1])
+        return qp
 
 
 def solve_qp(hessian: np.ndarray, gradient: np.ndarray, cons: ConstraintSet,
@@ -102,12 +294,5 @@ def solve_qp(hessian: np.ndarray, gradient: np.ndarray, cons: ConstraintSet,
         or the solver's status when it failed (``dq`` None).
     """
     d = cons.d_max
-    a, b, cones = conic_rows(cons, tighten)
-    p = sparse.triu(sparse.csc_matrix(np.asarray(hessian, float) * d * d), format="csc")
-    q = np.asarray(gradient, float) * d
-    solution = clarabel.DefaultSolver(p, q, sparse.csc_matrix(a), b, cones, _settings()).solve()
-    if solution.status in _INFEASIBLE:
-        return None, "infeasible"
-    if solution.status not in _SOLVED:
-        return None, f"clarabel: {solution.status}"
-    return np.asarray(solution.x, float) * d, "ok"
+    x, status = ConicQP(cons, tighten).solve(np.asarray(hessian, float) * d * d, np.asarray(gradient, float) * d)
+    return (None if x is None else x * d), status

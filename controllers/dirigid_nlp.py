@@ -1,18 +1,28 @@
-"""``dirigid``: the paper's problem (Eq. 1) as a CasADi NLP on the directional-rigidity model.
+"""``dirigid``: the paper's problem (Eq. 1) on the directional-rigidity model, exact derivatives.
 
-The model, the objective and the constraints are one symbolic expression in the command, with every
-per-state quantity a parameter, so the NLP is built once per scene (per point and gripper count)
-and re-solved each step with new parameters and a warm start; derivatives are exact (CasADi's AD).
+Both solve paths see the same smoothed model (:func:`controllers.dirigid_residual.point_prediction`):
+obstacle projection (Eq. 9) through each point's nearest obstacle surface taken as a plane
+(distance ``l_i``, normal ``n_i``; projecting onto a plane is ``dp + max(0, -dp.n - l) n``, exact for
+the table and first order for curved obstacles over one step), ``|dx|`` and ``max(0, .)`` smoothed at
+1e-3 of the step bound.
 
-Obstacle projection (Eq. 9) enters the NLP through each point's nearest obstacle surface taken as a
-plane (distance ``l_i``, normal ``n_i``): projecting onto a plane is ``dp + max(0, -dp.n - l) n``,
-exact for the table and first order for curved obstacles over one step. Each stretching cone enters
-as the pyramid inscribed in it (``cone_sides`` faces, linear rows like the collision rows): every
-command it admits satisfies the exact cone, and the solver (IPOPT by default) converges in a few
-iterations, where a smoothed second-order cone made SQP zigzag along the cone's intersection with
-the step-bound ball until its iteration limit. The returned command is checked
-against the exact constraints and scored with the NumPy model; if the solver fails, the best
-feasible candidate (warm start, no motion) is sent and the failure counted.
+- ``solver="gauss_newton"`` (default): Gauss-Newton on the weighted points' residuals
+  (:mod:`controllers.gauss_newton`), each subproblem a convex QP over the *exact* feasible set (step
+  bound, collision, link and stretching rows, second-order cones) solved by Clarabel
+  (:class:`controllers.conic.ConicQP`, set up once per constraint structure and updated in place).
+  Iterates stay feasible (convex combinations of feasible points); an infeasible warm start is
+  replaced by the first subproblem's answer; an empty set is relaxed in
+  :func:`controllers.projection.feasible_set`'s order.
+- ``solver="ipopt"`` / ``"sqpmethod"`` (the reference): the model, the objective and the
+  constraints as one CasADi NLP, built once per size and re-solved each step with new parameters
+  and a warm start. Each stretching cone enters as the pyramid inscribed in it (``cone_sides``
+  faces): every command it admits satisfies the exact cone, and IPOPT converges in a few
+  iterations, where a smoothed second-order cone made SQP zigzag along the cone's intersection with
+  the step-bound ball until its iteration limit.
+
+Either way the candidates (the answer, the previous command, no motion) that satisfy the exact
+constraints are scored with the NumPy model (:class:`controllers.problem.Problem`) and the best is
+sent; if the solver fails, the best feasible candidate is sent and the failure counted.
 """
 
 from __future__ import annotations
@@ -25,21 +35,22 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import Controller, ControllerInfo
+from controllers.conic import ConicQP, ConicQPCache
 from controllers.constraints import build_constraints
 from controllers.dirigid_pgd import DirigidParams
+from controllers.dirigid_residual import ResidualMap, point_parameters, point_prediction, point_residual, point_rows
+from controllers.gauss_newton import gauss_newton
 from controllers.models import DirectionalRigidity
 from controllers.problem import Problem
 from controllers.projection import feasible_set, project
 from controllers.registry import register
 
-_FAR = 1e3  # [m] plane distance of points too far from any obstacle to reach it in one step
+SOLVERS = ("gauss_newton", "ipopt", "sqpmethod")
 
 
-# Per-point parameters, in the order of the rows of the (m, P) parameter matrix of the mapped
-# per-point objective (G grippers): per gripper (trans_gain, alpha_gain, rot_gain, d_unit (3),
-# lever (3)), then the plane normal (3) and distance, the desired displacement (3) and the weight.
-def _point_rows(num_g: int) -> int:
-    return 9 * num_g + 8
+# Per-point parameters: the rows of the (m, P) parameter matrix of the mapped per-point objective
+# (controllers.dirigid_residual.point_rows).
+_point_rows = point_rows
 
 
 # Scene-level parameters: the linear rows A (R, 6G) row-major (collision, links, cone pyramids)
@@ -49,31 +60,14 @@ def _global_size(num_g: int, num_rows: int) -> int:
     return num_rows * (6 * num_g + 1) + 4
 
 
-def _soft_plus(x, eps):
-    return 0.5 * (x + ca.sqrt(x * x + eps * eps))
-
-
 def _point_objective(num_g: int) -> ca.Function:
     """``w |delta - dp|^2`` of one point as a function of the scaled command and its parameters."""
     x = ca.SX.sym("x", 6 * num_g)
     d_max = ca.SX.sym("d_max")
     q = ca.SX.sym("q", _point_rows(num_g))
-    dq = d_max * x
-    # Smoothing of |dx| in alpha's cosine and of the plane projection's max(0, .): 10 um at the
-    # default step bound, far below any motion that matters, and it keeps the Hessian bounded.
-    eps = 1e-3 * d_max
-    dp = ca.SX.zeros(3)
-    for g in range(num_g):
-        o = 9 * g
-        trans_gain, alpha_gain, rot_gain = q[o], q[o + 1], q[o + 2]
-        d_unit, lever = q[o + 3 : o + 6], q[o + 6 : o + 9]
-        dx, dth = dq[6 * g : 6 * g + 3], dq[6 * g + 3 : 6 * g + 6]
-        cos = ca.dot(d_unit, dx) / ca.sqrt(ca.dot(dx, dx) + eps**2)
-        dp += trans_gain * ca.exp(alpha_gain * (cos - 1.0)) * dx + rot_gain * ca.cross(dth, lever)
     o = 9 * num_g
-    n, dist, delta, weight = q[o : o + 3], q[o + 3], q[o + 4 : o + 7], q[o + 7]
-    dp += _soft_plus(-ca.dot(dp, n) - dist, eps) * n  # Eq. 9 against the point's nearest plane
-    err = delta - dp
+    delta, weight = q[o + 4 : o + 7], q[o + 7]
+    err = delta - point_prediction(x, d_max, q, num_g)
     return ca.Function("point_objective", [x, d_max, q], [weight * ca.dot(err, err)])
 
 
@@ -131,68 +125,83 @@ def _build_solver(num_p: int, num_g: int, num_rows: int, solver: str, max_iter: 
 
 @register("dirigid")
 class DirigidController(Controller):
-    """The paper's controller: Eq. 1 on the directional-rigidity model, solved as a CasADi NLP."""
+    """The paper's controller: Eq. 1 on the directional-rigidity model, by Gauss-Newton with exact
+    conic subproblems (default) or as a CasADi NLP."""
 
     @dataclasses.dataclass(frozen=True)
     class Config(DirigidParams):
         """Attributes (beyond :class:`DirigidParams`):
-            solver: CasADi NLP plugin, ``"ipopt"`` (interior point: robust when many pyramid faces meet
-                at the cone's apex) or ``"sqpmethod"`` (SQP with CasADi's active-set QP solver, which
-                stalls on that degeneracy more often).
-            max_iter: solver iterations per call; tol: tolerance on stationarity (the objective is
-                scaled to 1 at no motion; primal feasibility is held to 1e-8 and then checked
-                exactly).
+            solver: ``"gauss_newton"`` (Gauss-Newton on the smoothed model, each subproblem a conic QP
+                over the exact feasible set solved by Clarabel), or a CasADi NLP plugin, ``"ipopt"``
+                (interior point on the pyramid-approximated set: the reference) or ``"sqpmethod"``
+                (SQP with CasADi's active-set QP solver, which stalls at the cone's apex more often).
+            max_iter: NLP solver iterations per call; tol: its tolerance on stationarity (the
+                objective is scaled to 1 at no motion; primal feasibility is held to 1e-8 and then
+                checked exactly).
+            gn_max_iter: Gauss-Newton subproblems per call; gn_rtol: stop when the model predicts a
+                decrease below this fraction of the (scaled) objective; qp_tol: Clarabel's gap and
+                feasibility tolerance on each subproblem (scaled to 1 at no motion); jit: evaluate the
+                residual compiled to C (:func:`controllers.dirigid_residual.point_residual`).
+            zero_start: Gauss-Newton only: a second run from no motion after the run from the
+                previous command, ``"auto"`` (only when that run failed: measured, it pays too rarely
+                otherwise, see :meth:`DirigidController._wants_zero_start`), ``"always"`` or ``"never"``.
             plane_range: points nearer than ``plane_range * d_max`` to an obstacle get its plane.
-            cone_sides: faces of the pyramid inscribed in each stretching cone (16: its half-angle's
-                tangent is cut by at most 2%).
+            cone_sides: NLP only: faces of the pyramid inscribed in each stretching cone (16: its
+                half-angle's tangent is cut by at most 2%).
         """
 
-        solver: str = "ipopt"
+        solver: str = "gauss_newton"
         max_iter: int = 30
         tol: float = 1e-4
+        gn_max_iter: int = 20
+        gn_rtol: float = 1e-7
+        qp_tol: float = 1e-8
+        jit: bool = True
+        zero_start: str = "auto"
         plane_range: float = 3.0
         cone_sides: int = 16
 
         def __post_init__(self) -> None:
             super().__post_init__()
-            if self.solver not in ("sqpmethod", "ipopt"):
-                raise ValueError(f"solver must be 'sqpmethod' or 'ipopt', got {self.solver!r}")
+            if self.solver not in SOLVERS:
+                raise ValueError(f"solver must be one of {', '.join(map(repr, SOLVERS))}, got {self.solver!r}")
+            if self.zero_start not in ("auto", "always", "never"):
+                raise ValueError(f"zero_start must be 'auto', 'always' or 'never', got {self.zero_start!r}")
+            if self.gn_max_iter < 1 or not self.gn_rtol > 0:
+                raise ValueError("gn_max_iter must be >= 1 and gn_rtol > 0")
 
     def reset(self, scene) -> None:
         super().reset(scene)
         cfg = self.config
         self.model = DirectionalRigidity(k_g=cfg.k_g, k_D=cfg.k_D, k_r=cfg.k_r)
         g = scene.num_grippers
-        self._build = functools.partial(_build_solver, num_g=g, solver=cfg.solver,
-                                        max_iter=cfg.max_iter, tol=cfg.tol)
+        if cfg.solver == "gauss_newton":
+            point_residual(g, cfg.jit)  # build (and compile) now, once per gripper count, not in a call
+        else:
+            self._build = functools.partial(_build_solver, num_g=g, solver=cfg.solver,
+                                            max_iter=cfg.max_iter, tol=cfg.tol)
+        # Clarabel problems per constraint structure, re-used across states and episodes (only the
+        # data changes): set up once per structure instead of once per call.
+        if getattr(self, "_qps", None) is None:
+            self._qps = ConicQPCache(tol=cfg.qp_tol, max_size=16)
+        self._residuals = {}  # point count -> ResidualMap (per scene: its gripper count)
         self._previous = np.zeros(scene.action_size)
         self._lam_g = None
         self._failures = 0
 
+    # -- the NLP path (IPOPT / SQP) -----------------------------------------------------------------
+
     def _parameters(self, problem: Problem, cons, observation: dict) -> tuple[int, int, np.ndarray]:
         """The NLP's parameter vector at this state: per-point matrix (column-major) then scene data."""
-        st = problem.state
-        points = observation["points"]
-        num_p, num_g = st.theta.shape
-        plane_n = np.zeros_like(points)
-        plane_l = np.full(num_p, _FAR)
-        if self.scene.obstacles:
-            dist, normal, _ = self.scene.obstacle_set.signed_distance(points)
-            near = dist < self.config.plane_range * cons.d_max
-            plane_n[near] = normal[near]
-            plane_l[near] = np.maximum(dist[near], 0.0)
-        per_gripper = np.concatenate(
-            [(st.theta * st.beta)[..., None], st.alpha_gain[..., None], (st.theta * st.w_r)[..., None], st.d_unit,
-             st.r], axis=2,
-        ).reshape(num_p, 9 * num_g)
-        q = np.hstack([per_gripper, plane_n, plane_l[:, None], problem.delta, problem.weight[:, None]])
         # Only points with a positive weight enter the objective: the NLP gets those, in slots
         # padded with zero-weight rows (a few solver sizes, each built once).
         active = np.flatnonzero(problem.weight > 0)
+        q, _ = point_parameters(problem, observation, self.scene, cons.d_max, self.config.plane_range, active)
+        num_p = len(problem.weight)
         slots = min(num_p, max(8, 1 << int(np.ceil(np.log2(max(len(active), 1))))))
         q_slots = np.zeros((slots, q.shape[1]))
-        q_slots[: len(active)] = q[active]
-        f_scale = max(float(np.dot(problem.weight, np.einsum("pk,pk->p", problem.delta, problem.delta))), 1e-12)
+        q_slots[: len(active)] = q
+        f_scale = _objective_scale(problem)
         rows_a, rows_b = cons.polyhedral(self.config.cone_sides)
         step = cons.step
         scene_part = np.concatenate([rows_a.ravel(), rows_b, [step.d_max, f_scale, step.rotation_weight,
@@ -200,11 +209,9 @@ class DirigidController(Controller):
         # q is (slots, m) here; the NLP's (m, slots) matrix is vectorised column-major: row by row.
         return slots, len(rows_b), np.concatenate([q_slots.ravel(), scene_part])
 
-    def act(self, observation: dict) -> np.ndarray:
-        t0 = time.perf_counter()
-        cfg = self.config
-        problem = Problem(self.scene, observation, self.model)
-        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s)
+    def _solve_nlp(self, problem: Problem, full, observation: dict):
+        """The NLP from the previous command made feasible: (cons, feasible candidates (answer, warm
+        start), iterations, evals, status)."""
         cons, warm, status = feasible_set(self._previous, full)
         slots, num_rows, params = self._parameters(problem, cons, observation)
         solver, lbg, ubg = self._build(slots, num_rows=num_rows)
@@ -225,17 +232,101 @@ class DirigidController(Controller):
                 status = f"solver: {stats.get('return_status', 'failed')}"
                 self._failures += 1
         except RuntimeError as exc:  # CasADi raises on evaluation errors
-            x, status = np.full(self.scene.action_size, np.nan), f"solver error: {exc}"
+            x, status = None, f"solver error: {exc}"
             self._failures += 1
-        # Candidates: the NLP's answer (repaired onto the exact set if needed), the warm start and
-        # no motion; send the feasible one with the best NumPy objective.
-        candidates = []
-        if np.all(np.isfinite(x)):
-            candidates.append(x if cons.feasible(x) else project(x, cons)[0])
-        candidates += [warm, np.zeros_like(warm)]
-        candidates = [c for c in candidates if cons.feasible(c)]
+        if x is not None and not np.all(np.isfinite(x)):
+            x = None
+        if x is not None and not cons.feasible(x):  # repaired onto the exact set
+            x = project(x, cons)[0]
+        candidates = [c for c in (x, warm) if c is not None and cons.feasible(c)]
+        return cons, candidates, iters, nlp_evals, status
+
+    # -- the Gauss-Newton path ----------------------------------------------------------------------
+
+    def _solve_gauss_newton(self, problem: Problem, full, observation: dict):
+        """Gauss-Newton from the previous command (and, when it pays, from no motion): (cons, feasible
+        candidates (answer, previous command), iterations, evals, status)."""
+        cfg = self.config
+        d = full.d_max
+        active = np.flatnonzero(problem.weight > 0)
+        q, _ = point_parameters(problem, observation, self.scene, d, cfg.plane_range, active)
+        q[:, -1] /= _objective_scale(problem)  # f = 1 at no motion: Clarabel sees numbers of order one
+        residual = self._residuals.get(len(q))
+        if residual is None:
+            residual = self._residuals[len(q)] = ResidualMap(self.scene.num_grippers, q, d, cfg.jit)
+        else:
+            residual.set_params(q, d)
+        previous = self._previous
+        iters = 0
+        # feasible_set's relaxations, in its order: the first set that holds the previous command or
+        # whose first subproblem is not empty (only an infeasible start can meet an empty set). The
+        # first subproblem's answer replaces an infeasible start: no separate projection.
+        for level, cons in full.relaxations():
+            qp, status = self._qps.get(cons), level
+            prev_ok = cons.feasible(previous)
+            run = self._gauss_newton(residual, qp, previous / d, prev_ok)
+            iters += run.iterations
+            if run.status != "infeasible":
+                break
+        if run.status != "ok" and not prev_ok:
+            # Clarabel failed before reaching the set: start again from feasible_set's projection.
+            cons, warm, status = feasible_set(previous, cons)
+            qp, prev_ok = self._qps.get(cons), False
+            run = self._gauss_newton(residual, qp, warm / d, cons.feasible(warm))
+            iters += run.iterations
+        if run.status != "ok":
+            status = f"gauss_newton: {run.status}"
+            self._failures += 1
+        best = run
+        if self._wants_zero_start(run, previous):
+            zero = np.zeros_like(previous)
+            again = self._gauss_newton(residual, qp, zero, _zero_feasible(cons))
+            iters += again.iterations
+            if again.status == "ok" and (best.status != "ok" or again.f < best.f):
+                best = again
+        candidates = [previous] if prev_ok else []
+        if best.status == "ok" and np.all(np.isfinite(best.x)):
+            x = best.x * d
+            if not cons.feasible(x):  # Clarabel's tolerance beyond the tightening: repair exactly
+                x, ok = project(x, cons)
+                if not ok:
+                    return cons, candidates, iters, residual.evals, status
+            candidates.insert(0, x)
+        return cons, candidates, iters, residual.evals, status
+
+    def _gauss_newton(self, residual: ResidualMap, qp: ConicQP, x0: np.ndarray, feasible: bool):
+        cfg = self.config
+        return gauss_newton(residual, qp.solve, x0, feasible, max_iter=cfg.gn_max_iter, rtol=cfg.gn_rtol,
+                            lower_bound=qp.lower_bound)
+
+    def _wants_zero_start(self, run, previous: np.ndarray) -> bool:
+        """Whether to run Gauss-Newton again from no motion after the run from ``previous``.
+
+        Measured with ``"always"`` against ``"never"``: on 80 warm-started benchmark states the second
+        start never improved the NumPy objective by 1e-4 (at most 5e-5), and on 232 random states
+        (half with a random, often infeasible, warm start) once by 1.3e-4, while adding 50 to 100%
+        subproblems. So ``"auto"`` runs it only when the first run failed.
+        """
+        policy = self.config.zero_start
+        if policy == "never" or not np.any(previous):
+            return False
+        return policy == "always" or run.status != "ok"
+
+    # -- the call -----------------------------------------------------------------------------------
+
+    def act(self, observation: dict) -> np.ndarray:
+        t0 = time.perf_counter()
+        cfg = self.config
+        problem = Problem(self.scene, observation, self.model)
+        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params())
+        solve = self._solve_gauss_newton if cfg.solver == "gauss_newton" else self._solve_nlp
+        cons, candidates, iters, solver_evals, status = solve(problem, full, observation)
+        # Candidates: the solver's answer, the warm start and no motion; send the feasible one with
+        # the best NumPy objective (the solvers see the smoothed model with plane projection).
+        if _zero_feasible(cons):
+            candidates.append(np.zeros(self.scene.action_size))
         if not candidates:  # only when nothing is feasible: send no motion and say so
-            candidates = [np.zeros_like(warm)]
+            candidates = [np.zeros(self.scene.action_size)]
             status = "no feasible command found; sent no motion"
             self._failures += 1
         values = problem.objective_batch(np.array(candidates))
@@ -244,8 +335,20 @@ class DirigidController(Controller):
         self._previous = dq
         self.last_info = ControllerInfo(
             solve_time_s=time.perf_counter() - t0, objective=float(values[best]),
-            model_evals=problem.evals + nlp_evals,
+            model_evals=problem.evals + solver_evals,
             iterations=iters, status=status, active_constraints=cons.active(dq), failures=self._failures,
         )
         self._debug = (problem, cons, dq)
         return dq
+
+
+def _zero_feasible(cons) -> bool:
+    """``cons.feasible(0)`` for a fifth of its cost: no motion meets the step bound and every cone
+    (apex at 0), so only the linear rows ``a . dq >= b`` can exclude it."""
+    b = cons.linear_rows()[1]
+    return not len(b) or float(b.max()) <= 1e-9
+
+
+def _objective_scale(problem: Problem) -> float:
+    """``sum_i w_i |delta_i|^2``, the objective at no motion without obstacles (floored at 1e-12)."""
+    return max(float(np.dot(problem.weight, np.einsum("pk,pk->p", problem.delta, problem.delta))), 1e-12)

@@ -18,7 +18,15 @@ import controllers
 import dirigid_suite
 from dirigid_suite.paper_common import CONTROL_TASKS, _log, _pyplot, _status_counts, _write_json, format_table
 
-BENCH_CONTROLLERS = ("benchmark", "dirigid", "dirigid_pgd")
+# Label -> (registered controller, config overrides).
+BENCH_SPECS = {
+    "benchmark": ("benchmark", {}),
+    "dirigid": ("dirigid", {}),
+    "dirigid_ipopt": ("dirigid", {"solver": "ipopt"}),
+    "dirigid_cone": ("dirigid", {"stretching": "cone"}),  # the paper's controller: no stretching rows
+    "dirigid_pgd": ("dirigid_pgd", {}),
+}
+BENCH_CONTROLLERS = tuple(BENCH_SPECS)
 BENCH_STATES = 100
 QUICK_BENCH_STATES = 5
 
@@ -49,15 +57,26 @@ def _copy(obs: dict) -> dict:
     return {k: np.array(v, copy=True) for k, v in obs.items()}
 
 
+def make_bench_controller(label: str):
+    """The controller of :data:`BENCH_SPECS` ``label``."""
+    name, overrides = BENCH_SPECS[label]
+    return controllers.make(name, **overrides)
+
+
 def time_controllers(scene, states, names=BENCH_CONTROLLERS) -> dict:
-    """Per controller: wall time [ms] and model evaluations of each call on ``states``, replayed in
-    order by every controller (each keeps its own warm start); the order of the controllers is
-    rotated state by state."""
+    """Per controller label: wall time [ms], iterations and model evaluations of each call on ``states``.
+
+    Every controller first runs once over all the states, untimed, so that each solver size the timed
+    pass meets is already built (IPOPT per point-slot and row count, Gauss-Newton's residual map per
+    point count and Clarabel problem per constraint structure); then, reset, it replays the states
+    in order (each keeps its own warm start), the controllers' order rotated state by state.
+    """
     ctrls = {}
     for name in names:
-        c = controllers.make(name)
+        c = make_bench_controller(name)
         c.reset(scene)
-        c(_copy(states[0]))  # build and warm caches outside the timing
+        for obs in states:
+            c(_copy(obs))
         c.reset(scene)
         ctrls[name] = c
     samples = {n: {"wall_ms": [], "solve_ms": [], "model_evals": [], "iterations": [], "status": []} for n in names}
@@ -74,19 +93,23 @@ def time_controllers(scene, states, names=BENCH_CONTROLLERS) -> dict:
             s["model_evals"].append(info.model_evals)
             s["iterations"].append(info.iterations)
             s["status"].append(info.status)
-    out = {}
-    for name, s in samples.items():
-        wall = np.asarray(s["wall_ms"])
-        out[name] = {
-            "calls": len(wall), "mean_ms": float(wall.mean()), "p95_ms": float(np.percentile(wall, 95)),
-            "median_ms": float(np.median(wall)), "max_ms": float(wall.max()),
-            "mean_solve_time_ms": float(np.mean(s["solve_ms"])),
-            "mean_model_evals": float(np.mean(s["model_evals"])),
-            "mean_iterations": float(np.mean(s["iterations"])),
-            "failures": int(ctrls[name].last_info.failures),
-            "status_counts": _status_counts(s["status"]),
-        }
-    return out
+    return {name: _summary(s, ctrls[name].last_info.failures) for name, s in samples.items()}
+
+
+def _summary(s: dict, failures: int) -> dict:
+    """Statistics of one controller's samples (times in ms)."""
+    wall = np.asarray(s["wall_ms"])
+    mean = float(wall.mean())
+    return {
+        "calls": len(wall), "mean_ms": mean, "median_ms": float(np.median(wall)),
+        "p95_ms": float(np.percentile(wall, 95)), "max_ms": float(wall.max()),
+        "p95_over_mean": float(np.percentile(wall, 95)) / mean,
+        "mean_solve_time_ms": float(np.mean(s["solve_ms"])),
+        "mean_model_evals": float(np.mean(s["model_evals"])),
+        "mean_iterations": float(np.mean(s["iterations"])),
+        "failures": int(failures),
+        "status_counts": _status_counts(s["status"]),
+    }
 
 
 def plot_bench(tasks: dict, path: pathlib.Path) -> None:
@@ -95,7 +118,8 @@ def plot_bench(tasks: dict, path: pathlib.Path) -> None:
     fig, ax = plt.subplots(figsize=(9, 4.2), layout="constrained")
     width = 0.8 / (len(BENCH_CONTROLLERS) + 2)
     x = np.arange(len(names))
-    colors = {"benchmark": "tab:red", "dirigid": "tab:blue", "dirigid_pgd": "tab:green"}
+    colors = {"benchmark": "tab:red", "dirigid": "tab:blue", "dirigid_ipopt": "tab:purple", "dirigid_cone": "tab:cyan",
+              "dirigid_pgd": "tab:green"}
     for j, c in enumerate(BENCH_CONTROLLERS):
         mean = [tasks[n]["controllers"][c]["mean_ms"] for n in names]
         p95 = [tasks[n]["controllers"][c]["p95_ms"] for n in names]
@@ -115,14 +139,20 @@ def plot_bench(tasks: dict, path: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int | None = None) -> dict:
-    """Table I: time per call of the three controllers on the same recorded states of the four
-    control tasks; writes ``bench_controllers.json`` and ``bench_controllers.png``."""
+def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int | None = None,
+                      tasks: tuple[str, ...] | None = None) -> dict:
+    """Table I: time per call of the controllers of :data:`BENCH_CONTROLLERS` on the same recorded
+    states of the control tasks (``tasks``: ``"domain.task"`` names, default all four); writes
+    ``bench_controllers.json`` and ``bench_controllers.png``."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n = states if states is not None else (QUICK_BENCH_STATES if quick else BENCH_STATES)
+    selected = [(d, t) for d, t in CONTROL_TASKS if tasks is None or f"{d}.{t}" in tasks]
+    if tasks is not None and len(selected) != len(tasks):
+        known = ", ".join(f"{d}.{t}" for d, t in CONTROL_TASKS)
+        raise ValueError(f"unknown control task in {tasks!r}; known: {known}")
     tasks = {}
-    for domain, task in CONTROL_TASKS:
+    for domain, task in selected:
         name = f"{domain}.{task}"
         _log(f"{name}: recording {n} states of a benchmark rollout")
         scene, recorded = record_states(domain, task, n, seed)
@@ -131,8 +161,7 @@ def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int |
         bm = per["benchmark"]
         tasks[name] = {
             "states": n, "d_max": scene.d_max, "controllers": per,
-            "ratio_mean_dirigid_over_benchmark": per["dirigid"]["mean_ms"] / bm["mean_ms"],
-            "ratio_mean_dirigid_pgd_over_benchmark": per["dirigid_pgd"]["mean_ms"] / bm["mean_ms"],
+            **{f"ratio_mean_{c}_over_benchmark": per[c]["mean_ms"] / bm["mean_ms"] for c in per if c != "benchmark"},
             "ratio_p95_dirigid_over_benchmark": per["dirigid"]["p95_ms"] / bm["p95_ms"],
             "paper_ms": {"benchmark": 1e3 * PAPER_TABLE_I_S["benchmark"][name],
                          "new_method": 1e3 * PAPER_TABLE_I_S["new_method"][name]},
@@ -141,8 +170,9 @@ def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int |
         }
     data = {
         "experiment": "controller time per call (paper Table I)", "seed": seed, "quick": quick,
-        "method": "one benchmark rollout per task recorded; every controller called on every recorded state, "
-                  "in order, the controllers' order rotated state by state; wall time of the call",
+        "method": "one benchmark rollout per task recorded; every controller run once over the states "
+                  "untimed (every solver size built), reset, then called on every recorded state, in order, "
+                  "the controllers' order rotated state by state; wall time of the call",
         "machine": {"processor": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
                     "python": platform.python_version(),
                     "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS")},
@@ -155,14 +185,17 @@ def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int |
 
 
 def bench_table(data: dict) -> str:
-    rows = [("task", "controller", "mean ms", "p95 ms", "median ms", "model evals", "iters", "fail",
-             "ratio/bm", "paper ms", "paper evals")]
+    """One row per task and controller: mean, median and p95 time per call, p95 over mean, the ratio
+    of the mean to the benchmark's in the same run, iterations and model evaluations per call."""
+    rows = [("task", "controller", "mean ms", "median ms", "p95 ms", "p95/mean", "ratio/bm", "iters",
+             "model evals", "fail", "paper ms", "paper evals")]
     for name, task in data["tasks"].items():
         bm = task["controllers"]["benchmark"]["mean_ms"]
         for c, r in task["controllers"].items():
             paper = task["paper_ms"]["benchmark" if c == "benchmark" else "new_method"]
-            rows.append((name, c, f"{r['mean_ms']:.2f}", f"{r['p95_ms']:.2f}", f"{r['median_ms']:.2f}",
-                         f"{r['mean_model_evals']:.1f}", f"{r['mean_iterations']:.1f}", str(r["failures"]),
-                         f"{r['mean_ms'] / bm:.1f}", f"{paper:.1f}",
+            rows.append((name, c, f"{r['mean_ms']:.2f}", f"{r['median_ms']:.2f}", f"{r['p95_ms']:.2f}",
+                         f"{r['p95_ms'] / r['mean_ms']:.1f}", f"{r['mean_ms'] / bm:.2f}",
+                         f"{r['mean_iterations']:.1f}", f"{r['mean_model_evals']:.1f}", str(r["failures"]),
+                         f"{paper:.1f}",
                          "-" if c == "benchmark" else f"{task['paper_mean_model_evals_new_method']:.1f}"))
     return format_table(rows)

@@ -46,7 +46,8 @@ def test_stretching_quick(out):
     assert all(t["d_max"] == pytest.approx(pe.AUTHORS_D_MAX) for t in authors["tasks"].values())
     for cfg in data["configurations"].values():
         assert set(cfg["tasks"]) == {"rope.wrapping_cylinder", "cloth.passing_single_pole"}
-        assert len(cfg["tasks"]["cloth.passing_single_pole"]["runs"]) == 4
+        assert len(cfg["tasks"]["cloth.passing_single_pole"]["runs"]) == len(pe.STRETCH_VARIANTS["cloth"])
+        assert len(cfg["tasks"]["rope.wrapping_cylinder"]["runs"]) == len(pe.STRETCH_VARIANTS["rope"])
         for task in cfg["tasks"].values():
             assert task["gamma_s"] > 1 and task["tear_strain"] > task["gamma_s"]
             for run in task["runs"].values():

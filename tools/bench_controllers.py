@@ -1,13 +1,17 @@
 """Controller time per call (the paper's Table I).
 
 For each of the four control tasks, records one benchmark rollout of ``--states`` observations, then
-calls ``benchmark``, ``dirigid`` and ``dirigid_pgd`` on every recorded observation, in order (each
-controller keeps its own warm start), the controllers' order rotated state by state, so that all
-three see the same states under the same machine load. Reports the mean and p95 wall time per call,
-the mean number of model evaluations per call, and the ratio to the benchmark, next to the paper's
-values (34-236 ms per call for its method on a desktop i7).
+runs ``benchmark``, ``dirigid`` (Gauss-Newton), ``dirigid_ipopt`` (the IPOPT reference),
+``dirigid_cone`` (Gauss-Newton without the stretching rows: the paper's cone-only constraints) and
+``dirigid_pgd`` once over them untimed (every solver size built) and times a second pass: every
+controller on every recorded observation, in order (each keeps its own warm start), the controllers'
+order rotated state by state, so that all see the same states under the same machine load. Reports
+the mean, median and p95 wall time per call, p95 over mean, the ratio of the mean to the
+benchmark's, iterations and model evaluations per call, next to the paper's values (34-236 ms per
+call for its method on a desktop i7). Logic: :mod:`dirigid_suite.paper_timing`.
 
     python tools/bench_controllers.py --out results/bench_controllers [--states N] [--seed S] [--quick]
+        [--tasks rope.wrapping_cylinder,cloth.passing_single_pole]
 
 Writes ``bench_controllers.json`` and ``bench_controllers.png``.
 """
@@ -31,8 +35,10 @@ def main(argv=None) -> int:
     parser.add_argument("--states", type=int, default=None, help=f"states per task (default {pe.BENCH_STATES})")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help=f"{pe.QUICK_BENCH_STATES} states per task")
+    parser.add_argument("--tasks", default=None, help="comma-separated domain.task names (default: all four)")
     args = parser.parse_args(argv)
-    data = pe.bench_controllers(args.out, quick=args.quick, seed=args.seed, states=args.states)
+    tasks = tuple(args.tasks.split(",")) if args.tasks else None
+    data = pe.bench_controllers(args.out, quick=args.quick, seed=args.seed, states=args.states, tasks=tasks)
     print(pe.bench_table(data))
     print(f"wrote {os.path.join(args.out, 'bench_controllers.json')} and bench_controllers.png")
     return 0
