@@ -105,7 +105,9 @@ def _topology(scene) -> dict:
     edges = scene.structural_edges
     one_end = edges[grasped[edges[:, 0]] != grasped[edges[:, 1]]]
     iu = np.triu_indices(scene.num_points, 1)
+    ends = np.sort(one_end, axis=1)
     return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "grasped": grasped, "one_end": one_end,
+            "one_end_keys": ends[:, 0] * scene.num_points + ends[:, 1],
             "pair_i": iu[0], "pair_j": iu[1], "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
 
 
@@ -160,29 +162,34 @@ def linear_motion(scene, points: np.ndarray, gripper_pos: np.ndarray, anchors: n
     d = np.linalg.norm(points[top["nearest"][which]] - points[which][:, None, :], axis=2)  # (W, G)
     beta = np.where(held, 1.0, np.minimum(1.0, d / np.where(held, 1.0, rho_g)) ** params.k_D)
     w_r = np.exp(-params.k_r * rho_g)
-    out = np.zeros((len(which), 3, 6 * num_g))
-    for g in range(num_g):
-        lever = points[which] - gripper_pos[g]
-        skew = np.zeros((len(which), 3, 3))
-        skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -lever[:, 2], lever[:, 1], -lever[:, 0]
-        skew -= skew.transpose(0, 2, 1)
-        out[:, :, 6 * g : 6 * g + 3] = (theta[:, g] * beta[:, g])[:, None, None] * np.eye(3)
-        out[:, :, 6 * g + 3 : 6 * g + 6] = -(theta[:, g] * w_r[:, g])[:, None, None] * skew  # dth x r
-    return out
+    out = np.zeros((len(which), 3, num_g, 6))
+    lever = points[which][:, None, :] - gripper_pos[None]  # (W, G, 3)
+    trans = theta * beta  # (W, G)
+    rot = theta * w_r
+    for k in range(3):
+        out[:, k, :, k] = trans
+    # dth x r = -[r]x dth: rows of -skew(r), scaled by the rotation weight.
+    x, y, z = lever[..., 0] * rot, lever[..., 1] * rot, lever[..., 2] * rot
+    out[:, 0, :, 4], out[:, 0, :, 5] = z, -y
+    out[:, 1, :, 3], out[:, 1, :, 5] = -z, x
+    out[:, 2, :, 3], out[:, 2, :, 4] = y, -x
+    return out.reshape(len(which), 3, 6 * num_g)
 
 
 def strained_pairs(scene, points: np.ndarray, count: int) -> np.ndarray:
-    """(<= count + E1, 2) point pairs: the ``count`` most strained (by ``|p_i - p_j| / rho_ij``) and
-    the structural edges with exactly one end grasped."""
+    """(<= count + E1, 2) point pairs ``i < j``: the ``count`` most strained (by ``|p_i - p_j| /
+    rho_ij``) and the structural edges with exactly one end grasped."""
     top = _topology(scene)
-    pairs = [top["one_end"]]
+    n = scene.num_points
+    keys = [top["one_end_keys"]]
     if count > 0:
-        strain = distance.pdist(points) * top["inv_rho"]
-        best = np.argpartition(-strain, min(count, len(strain) - 1))[:count]
-        pairs.append(np.stack([top["pair_i"][best], top["pair_j"][best]], axis=1))
-    pairs = np.concatenate(pairs).astype(int)
-    pairs.sort(axis=1)
-    return np.unique(pairs, axis=0)
+        strain = distance.pdist(points)
+        strain *= top["inv_rho"]
+        best = np.argpartition(strain, len(strain) - count)[-count:] if count < len(strain) else \
+            np.arange(len(strain))
+        keys.append(top["pair_i"][best] * n + top["pair_j"][best])
+    keys = np.unique(np.concatenate(keys))
+    return np.stack([keys // n, keys % n], axis=1)
 
 
 def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
