@@ -1,0 +1,36 @@
+"""Scenes built as a user would (dirigid_suite/extra_scenes.py): they load, start at rest and clear of
+obstacles, and the study runner summarises an episode on them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dirigid_suite
+from dirigid_suite.extra_scenes import EXTRA_SCENES
+from dirigid_suite.stretching_study import Episode, reversals, run
+from dirigid_suite.step_bound import StepBound
+
+
+@pytest.mark.parametrize("name", sorted(EXTRA_SCENES))
+def test_extra_scene_starts_at_rest_and_clear(name):
+    env = dirigid_suite.load_scene(EXTRA_SCENES[name](), random=0)
+    obs = env.reset().observation
+    assert 1.0 <= float(obs["stretch_ratio"]) <= 1.02
+    assert float(obs["max_penetration"]) < 0.003
+    assert float(obs["task_error"]) > env.task.scene.success_threshold  # something to do
+    assert np.all(obs["gripper_obstacle_distance"] > 0)
+
+
+def test_study_episode_summary_counts_what_happened():
+    rec = run(Episode("extra.rope_diagonal_drag", "dirigid", "dirigid", (), 0, steps=15))
+    assert rec["steps"] == 15 and not rec["torn"]
+    assert rec["final_error"] < rec["start_error"]
+    assert rec["max_gamma"] >= 1.0 and 0.0 <= rec["reversal_share"] <= 1.0
+
+
+def test_reversals_count_full_steps_that_turn_back():
+    step = StepBound(0.01)
+    forth = np.array([[0.01, 0, 0, 0, 0, 0]])
+    commands = np.stack([forth, -forth, forth, 0.1 * forth])  # (T, G, 6): two reversals at full step
+    assert reversals(commands, step) == pytest.approx(2 / 3)
