@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dirigid_suite.geometry import ObstacleSet, segment_entry, signed_distance
+from dirigid_suite.geometry import ObstacleDistances, ObstacleSet, segment_entry, signed_distance
+from dirigid_suite.geometry_group import world_box
 from dirigid_suite.spec import Obstacle
 
 KINDS = ("halfspace", "box", "cylinder", "capsule", "sphere")
@@ -428,6 +429,137 @@ def test_empty_batches():
     assert dist.shape == (0,) and normal.shape == (0, 3) and index.shape == (0,)
     lam, normal, index = obstacles.segment_entry(np.zeros((0, 3)), np.zeros((0, 3)))
     assert lam.shape == (0,) and normal.shape == (0, 3) and index.shape == (0,)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Distances from fixed points (ObstacleDistances): the set's own answers, computed once.
+
+
+def points_at_surfaces(obstacles: ObstacleSet, n: int, seed: int) -> np.ndarray:
+    """Scene points, a quarter moved onto the nearest surface and some just inside or outside it:
+    where contacts are, and where the shortcuts of ObstacleDistances decide."""
+    p = scene_points(n, seed)
+    dist, normal, _ = obstacles.signed_distance(p)
+    q = n // 4
+    p[:q] -= dist[:q, None] * normal[:q]
+    p[q : 2 * q] -= (dist[q : 2 * q, None] + 1e-3) * normal[q : 2 * q]
+    p[2 * q : 3 * q] -= (dist[2 * q : 3 * q, None] - 1e-3) * normal[2 * q : 3 * q]
+    return p
+
+
+@pytest.mark.parametrize("inflate", INFLATIONS)
+def test_distances_nearest_is_the_sets_signed_distance(inflate):
+    obstacles = ObstacleSet(SCENE, inflate)
+    p = points_at_surfaces(obstacles, 800, 11)
+    distances = obstacles.distances(p)
+    dist, normal, index = obstacles.signed_distance(p)
+    np.testing.assert_array_equal(distances.dist, dist)
+    np.testing.assert_array_equal(distances.normal, normal)
+    np.testing.assert_array_equal(distances.index, index)
+    np.testing.assert_array_equal(distances.penetration, obstacles.penetration(p))
+    assert distances.obstacles is obstacles
+    np.testing.assert_array_equal(distances.points, p)
+
+
+@pytest.mark.parametrize("inflate", INFLATIONS)
+@pytest.mark.parametrize("scale", [1e-3, 0.02, 0.2])
+@pytest.mark.parametrize("batch", [None, 3])
+def test_distances_segment_entry_is_the_sets(inflate, scale, batch):
+    obstacles = ObstacleSet(SCENE, inflate)
+    p = points_at_surfaces(obstacles, 400, 12)
+    rng = np.random.default_rng(13)
+    dps = rng.normal(scale=scale, size=p.shape if batch is None else (batch, *p.shape))
+    lam, normal, index = obstacles.distances(p).segment_entry(dps)
+    starts = np.broadcast_to(p, dps.shape).reshape(-1, 3)
+    want_lam, want_normal, want_index = obstacles.segment_entry(starts, starts + dps.reshape(-1, 3))
+    assert lam.shape == index.shape == dps.shape[:-1] and normal.shape == dps.shape
+    lam, normal, index = lam.reshape(-1), normal.reshape(-1, 3), index.reshape(-1)
+    hit = np.isfinite(want_lam)
+    assert hit.sum() > 50
+    np.testing.assert_array_equal(np.isfinite(lam), hit)
+    np.testing.assert_array_equal(index, want_index)
+    np.testing.assert_allclose(lam[hit], want_lam[hit], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(normal, want_normal, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("batch", [None, 2])
+def test_distances_segment_entry_from_inside_and_moving_away(batch):
+    """Short motions of points in contact (inside by a hair) and of points far away: no segment can
+    enter from outside, so only the points inside enter, at lam = 0."""
+    obstacles = ObstacleSet(SCENE, 0.01)
+    p = points_at_surfaces(obstacles, 200, 18)
+    dist, normal, _ = obstacles.signed_distance(p)
+    p[: len(p) // 2] -= (dist[: len(p) // 2, None] + 1e-4) * normal[: len(p) // 2]  # inside by 0.1 mm
+    p[len(p) // 2 :] += [0.0, 0.0, 5.0]  # far above
+    rng = np.random.default_rng(19)
+    out = obstacles.signed_distance(p)[1] * 1e-3  # outward, 1 mm
+    dps = out + rng.normal(scale=2e-4, size=(2, *p.shape) if batch else p.shape)
+    lam, normal, index = obstacles.distances(p).segment_entry(dps)
+    starts = np.broadcast_to(p, dps.shape).reshape(-1, 3)
+    want = obstacles.segment_entry(starts, starts + dps.reshape(-1, 3))
+    np.testing.assert_array_equal(lam.reshape(-1), want[0])
+    np.testing.assert_allclose(normal.reshape(-1, 3), want[1], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(index.reshape(-1), want[2])
+    assert np.all(lam[..., : len(p) // 2] == 0.0) and np.all(np.isinf(lam[..., len(p) // 2 :]))
+
+
+def test_distances_of_a_subset_and_of_far_points():
+    obstacles = ObstacleSet(SCENE, 0.01)
+    p = points_at_surfaces(obstacles, 200, 14)
+    dps = np.random.default_rng(15).normal(scale=0.05, size=p.shape)
+    distances = obstacles.distances(p)
+    distances.segment_entry(dps)  # the subset inherits what this computed
+    keep = np.arange(0, 200, 3)
+    sub = distances.take(keep)
+    fresh = obstacles.distances(p[keep])
+    for got, want in zip(sub.segment_entry(dps[keep]), fresh.segment_entry(dps[keep]), strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)  # frames of fewer points: rounding
+    np.testing.assert_array_equal(sub.dist, distances.dist[keep])
+    # Far above everything: entered nowhere, whatever the batch.
+    far = obstacles.distances(p + [0.0, 0.0, 10.0])
+    lam, normal, index = far.segment_entry(np.stack([dps, -dps]))
+    np.testing.assert_array_equal(lam, np.inf)
+    np.testing.assert_array_equal(normal, 0.0)
+    np.testing.assert_array_equal(index, -1)
+    # An empty set: nothing, anywhere.
+    empty = ObstacleSet([]).distances(p)
+    assert np.all(empty.dist == np.inf) and np.all(empty.segment_entry(dps)[0] == np.inf)
+
+
+def test_distances_copy_the_points_and_check_inputs():
+    obstacles = ObstacleSet(SCENE)
+    p = scene_points(10, 16)
+    original = p.copy()
+    distances = obstacles.distances(p)
+    p += 1.0  # the caller reuses its buffer before the lazy distances are computed
+    np.testing.assert_array_equal(distances.points, original)
+    np.testing.assert_array_equal(distances.dist, obstacles.signed_distance(original)[0])
+    assert not distances.points.flags.writeable
+    with pytest.raises(ValueError, match="dps"):
+        distances.segment_entry(np.zeros((9, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        distances.segment_entry(np.full((10, 3), np.nan))
+    with pytest.raises(ValueError, match="points"):
+        obstacles.distances(np.zeros((4, 2)))
+    with pytest.raises(TypeError):
+        ObstacleDistances(list(SCENE), p)
+
+
+@pytest.mark.parametrize("inflate", INFLATIONS)
+def test_bounds_lie_below_the_distance(inflate):
+    """The cheap bounds that dismiss (point, obstacle) pairs: the stacked per-obstacle lower bound
+    and the world box of each obstacle."""
+    obstacles = ObstacleSet([*SCENE, *ROTATED.values()], inflate)
+    p = scene_points(3000, 17)
+    bound = obstacles._bounds.lower_bound(p)
+    for k, obstacle in enumerate(obstacles.obstacles):
+        dist = signed_distance(obstacle, p, inflate)[0]
+        assert np.all(bound[k] <= dist + 1e-12), obstacle.name
+        if obstacle.kind == "halfspace":  # exact: z in the frame
+            np.testing.assert_allclose(bound[k], dist - 1e-9, atol=1e-12)
+        lo, hi = world_box(obstacle, inflate)
+        inside = p[dist <= 0.0]
+        assert np.all((inside >= np.array(lo) - 1e-12) & (inside <= np.array(hi) + 1e-12)), obstacle.name
 
 
 # ----------------------------------------------------------------------------------------------------

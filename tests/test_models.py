@@ -646,3 +646,107 @@ def test_diminishing_jacobian_matches_its_definition_point_by_point(rng):
             expected[3 * i : 3 * i + 3, 6 * g : 6 * g + 3] = np.exp(-7.0 * rho_ig) * np.eye(3)
             expected[3 * i : 3 * i + 3, 6 * g + 3 : 6 * g + 6] = -np.exp(-12.0 * rho_ig) * skew
     np.testing.assert_allclose(jac, expected, atol=1e-14)
+
+
+# --------------------------------------------------------------------------------------------------
+# Distances shared with the caller (constraints, scoring): the same predictions.
+
+
+def test_shared_distances_give_identical_predictions(rng):
+    obstacles = obstacle_set()
+    args = rope_among_obstacles(rng, obstacles)
+    model = DirectionalRigidity()
+    dqs = big_commands(rng, 20)
+    own = model.prepare(*args, obstacles=obstacles)
+    distances = obstacles.distances(args[0])
+    distances.nearest()  # as a caller that needs the nearest obstacle would, first
+    shared = model.prepare(*args, obstacles=obstacles, distances=distances)
+    assert shared.distances is distances and own.distances is not None
+    np.testing.assert_array_equal(shared.predict_batch(dqs), own.predict_batch(dqs))
+    for dq in dqs[:5]:
+        np.testing.assert_array_equal(shared.predict(dq), own.predict(dq))
+        np.testing.assert_array_equal(model.predict(*args, dq, distances=distances), own.predict(dq))
+    # The obstacle set may come with the distances alone.
+    alone = model.prepare(*args, distances=distances)
+    assert alone.obstacles is obstacles
+    np.testing.assert_array_equal(alone.predict_batch(dqs), own.predict_batch(dqs))
+    np.testing.assert_array_equal(model.predict_batch(*args, dqs, distances=distances), own.predict_batch(dqs))
+    # The state's distances are the set's answers at its points.
+    np.testing.assert_array_equal(own.distances.dist, obstacles.signed_distance(args[0])[0])
+    assert model.prepare(*args).distances is None
+
+
+def test_projection_with_shared_distances(rng):
+    from controllers.models import project_onto_obstacles
+
+    obstacles = obstacle_set()
+    args = rope_among_obstacles(rng, obstacles)
+    points = args[0]
+    free = DirectionalRigidity().prepare(*args).predict_batch(big_commands(rng, 10))
+    distances = obstacles.distances(points)
+    projected = project_onto_obstacles(points, free, obstacles)
+    np.testing.assert_array_equal(project_onto_obstacles(points, free, obstacles, distances), projected)
+    # Only the weighted points of an objective: the distances of a subset.
+    active = np.arange(0, len(points), 2)
+    np.testing.assert_array_equal(
+        project_onto_obstacles(points[active], free[:, active], obstacles, distances.take(active)),
+        project_onto_obstacles(points[active], free[:, active], obstacles),
+    )
+    with pytest.raises(ValueError, match="other points"):
+        project_onto_obstacles(points + 0.001, free, obstacles, distances)
+    with pytest.raises(ValueError, match="another obstacle set"):
+        project_onto_obstacles(points, free, obstacles.inflated(0.0), distances)
+
+
+def test_shared_distances_must_match_the_state(rng):
+    obstacles = obstacle_set()
+    args = rope_among_obstacles(rng, obstacles)
+    model = DirectionalRigidity()
+    with pytest.raises(ValueError, match="other points"):
+        model.prepare(*args, obstacles=obstacles, distances=obstacles.distances(args[0][::-1]))
+    with pytest.raises(ValueError, match="another obstacle set"):
+        model.prepare(*args, obstacles=obstacles.inflated(0.0), distances=obstacles.distances(args[0]))
+    with pytest.raises(TypeError):
+        model.prepare(*args, obstacles=obstacles, distances=obstacles.signed_distance(args[0]))
+
+
+@pytest.mark.parametrize("touching", [5, 40])
+def test_projection_of_a_few_or_many_points_in_contact(rng, touching):
+    """Eq. 9 from points just inside the table, pushed in or lifted off, the rest far away: the same
+    as the set's own entry queries give (few touched points are queried apart, many all at once)."""
+    from controllers.models import project_onto_obstacles
+
+    obstacles = obstacle_set()
+    points = np.column_stack([rng.uniform(-0.1, 0.1, 40), rng.uniform(-0.1, 0.1, 40), np.full(40, 2.0)])
+    points[:touching, 2] = SURFACE_Z - 1e-4
+    dps = rng.normal(scale=0.01, size=points.shape)
+    out = project_onto_obstacles(points, dps, obstacles)
+    lam, n, _ = obstacles.segment_entry(points, points + dps)
+    inward = (lam < 1) & (np.einsum("ij,ij->i", n, dps) < 0)
+    assert 0 < inward.sum() < touching or touching == 5
+    tangential = dps - np.einsum("ij,ij->i", dps, n)[:, None] * n
+    np.testing.assert_allclose(out[inward], tangential[inward], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(out[~inward], dps[~inward])
+
+
+def test_contact_predictions_agree_with_the_sets_own_entry(rng):
+    """Points resting on the table (inside by a hair, on, or just above it): the single-command path
+    that skips the exact entry where the motion leaves the surface gives Eq. 9 as the set computes it."""
+    obstacles = obstacle_set()
+    args = list(rope_among_obstacles(rng, obstacles))
+    points = args[0].copy()
+    points[:, 2] = SURFACE_Z + rng.choice([-1e-4, 0.0, 1e-4], size=len(points))
+    points[:, 0] = rng.uniform(-0.1, 0.1, len(points))  # clear of the box and the cylinder
+    args[0] = points
+    state = DirectionalRigidity().prepare(*args, obstacles=obstacles)
+    for dq in big_commands(rng, 20):
+        free = state.predict(dq, project=False)
+        lam, n, _ = obstacles.segment_entry(points, points + free)
+        inward = np.einsum("ij,ij->i", n, free) < -1e-9 * np.linalg.norm(free, axis=1)
+        moved = state.predict(dq)
+        untouched = ~((lam < 1) & inward)
+        np.testing.assert_array_equal(moved[untouched], free[untouched])
+        # Projected points end on the surface, or (those already in it) no deeper than they started.
+        start = np.minimum(obstacles.signed_distance(points)[0], 0.0)
+        end = obstacles.signed_distance(points + moved)[0]
+        assert np.all(end[~untouched] >= start[~untouched] - 1e-9)
