@@ -44,6 +44,7 @@ from controllers.models import DirectionalRigidity
 from controllers.problem import Problem
 from controllers.projection import feasible_set, project
 from controllers.registry import register
+from controllers.reversal import ReversalDamper
 
 SOLVERS = ("gauss_newton", "ipopt", "sqpmethod")
 
@@ -188,6 +189,7 @@ class DirigidController(Controller):
         self._previous = np.zeros(scene.action_size)
         self._lam_g = None
         self._failures = 0
+        self._damper = ReversalDamper(cfg.reversal_shrink)
 
     # -- the NLP path (IPOPT / SQP) -----------------------------------------------------------------
 
@@ -331,10 +333,11 @@ class DirigidController(Controller):
             self._failures += 1
         values = problem.objective_batch(np.array(candidates))
         best = int(np.argmin(values))
-        dq = candidates[best]
+        dq = self._damper(candidates[best], cons)
+        objective = float(values[best]) if dq is candidates[best] else problem.objective(dq)
         self._previous = dq
         self.last_info = ControllerInfo(
-            solve_time_s=time.perf_counter() - t0, objective=float(values[best]),
+            solve_time_s=time.perf_counter() - t0, objective=objective,
             model_evals=problem.evals + solver_evals,
             iterations=iters, status=status, active_constraints=cons.active(dq), failures=self._failures,
         )

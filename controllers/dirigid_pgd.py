@@ -18,6 +18,7 @@ from controllers.models import DirectionalRigidity
 from controllers.problem import Problem
 from controllers.projection import feasible_set, project
 from controllers.registry import register
+from controllers.reversal import ReversalDamper
 from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams
 
 
@@ -34,6 +35,8 @@ class DirigidParams:
             :mod:`controllers.stretching_rows`) or ``"cone"`` (the paper's cone-only controller).
         kappa, path_margin, path_cap, pair_count, pair_margin, pair_cap, anchor_distance: the
             stretching rows' gains and margins (:class:`~controllers.stretching_rows.StretchRowParams`).
+        reversal_shrink: the step shrinks by this factor each time the command turns back, and
+            grows back by its inverse otherwise (:mod:`controllers.reversal`; 1: off).
     """
 
     k_g: float = 4.0
@@ -49,6 +52,7 @@ class DirigidParams:
     pair_margin: float = 0.005
     pair_cap: float = 0.1
     anchor_distance: float = 0.004
+    reversal_shrink: float = 0.5
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.s_s < 1.0:
@@ -60,6 +64,8 @@ class DirigidParams:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.stretching not in STRETCHING_MODES:
             raise ValueError(f"stretching must be one of {STRETCHING_MODES}, got {self.stretching!r}")
+        if not 0.0 < self.reversal_shrink <= 1.0:
+            raise ValueError(f"reversal_shrink must be in (0, 1], got {self.reversal_shrink!r}")
         if self.pair_count < 0:
             raise ValueError(f"pair_count must be >= 0, got {self.pair_count}")
 
@@ -131,6 +137,7 @@ class DirigidPGDController(Controller):
         self.model = DirectionalRigidity(k_g=cfg.k_g, k_D=cfg.k_D, k_r=cfg.k_r)
         self._previous = np.zeros(scene.action_size)
         self._failures = 0
+        self._damper = ReversalDamper(cfg.reversal_shrink)
 
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
@@ -154,6 +161,9 @@ class DirigidPGDController(Controller):
             self._failures += 1
             status = "no feasible command found; sent no motion"
             dq = np.zeros_like(dq)
+            fx = problem.objective(dq)
+        dq = self._damper(dq, cons)
+        if self._damper.scale < 1.0:
             fx = problem.objective(dq)
         self._previous = dq
         self.last_info = ControllerInfo(

@@ -2,7 +2,7 @@
 
 For each stretching task (``rope.wrapping_cylinder``, ``cloth.passing_single_pole``) and seed: drive
 the object taut until gamma first exceeds gamma_s (at most ``drive_steps`` steps), then send zero
-commands for ``hold_steps`` steps. Two drivers: ``"pull"``, both grippers moving together at 2 mm per
+commands for ``hold_steps`` steps. Two drivers: ``"pull"``, both grippers moving together at 1 mm per
 step toward the obstacle (rope: +y, across the cylinder; cloth: -x, past the pole), so the object
 wraps on it and stretches; and ``"benchmark"``, the benchmark controller (up to 5 mm per step, so
 the object may still swing when the grippers stop). Per step: gamma (Eq. 11),
@@ -30,7 +30,10 @@ SPEED_P95_GOAL = 0.02  # [m/s]
 
 # Per task: the pull direction (world, unit) that wraps the object on its obstacle.
 PULL_DIRECTIONS = {"rope.wrapping_cylinder": (0.0, 1.0, 0.0), "cloth.passing_single_pole": (-1.0, 0.0, 0.0)}
-PULL_SPEED = 0.002  # [m per control step]
+# [m per control step]: a quasi-static drive. At 2 mm per step the hanging part of the cloth is still
+# swinging (period 0.76 s) when the grippers stop, at 0.3-0.5 m/s: settling that below 0.02 m/s
+# within 0.5 s would need about 100 times real air drag.
+PULL_SPEED = 0.001
 
 
 class Pull(controllers.base.Controller):

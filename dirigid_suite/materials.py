@@ -93,8 +93,11 @@ MATERIALS: dict[str, Material] = {
     ),
     # A cotton-like sheet: membrane and bending elasticity (young 5e6: hanging under its own weight
 # it strains 0.5%; at 5e5 it strained 2.5%, for the same cost), self-collision on (a fold must not pass
-    # through itself). dt 0.0025: at 0.005 a cloth held taut against the pole kept vibrating (p95
-    # vertex speed 0.037 m/s with the grippers still; 0.0063 at 0.0025).
+    # through itself). dt 0.0025 and an elliptic friction cone (impratio 30): held taut against the
+    # pole with the grippers still, the top edge chattered at up to 0.45 m/s with the pyramidal
+    # cone; what remained with impratio 100 was an 80 Hz stick-slip limit cycle at the pole (0.1 mm,
+    # tied to the time step, not a slide), gone at impratio <= 30 (p95 speed 0.008-0.010 m/s).
+    # damping 0.003 (was 0.001) settles a hanging part's swing in about a second.
     "cloth": Material(
         radius=0.002,
         mass=0.1,
@@ -112,7 +115,7 @@ MATERIALS: dict[str, Material] = {
         grasp_solimp=(0.99, 0.999, 0.001),
         settle_time=1.5,
         cone="elliptic",
-        impratio=100.0,
+        impratio=30.0,
     ),
 }
 

@@ -27,19 +27,23 @@ from dirigid_suite.paper_common import (
     format_table,
 )
 
+# The paper's controller: its cone only, without the stretching rows and the reversal damping.
+PAPER_CONE_ONLY = (("s_s", 0.4), ("stretching", "cone"), ("reversal_shrink", 1.0))
 AUTHORS_D_MAX = 0.002  # the step bound of the authors' parameter files [m per control step]
 STRETCH_VARIANTS = {
     # Fig. 7a: benchmark red, new method (s_s = 0.4) blue.
     # Beside the paper: the paper's cone-only controller (the default adds the stretching rows).
     "rope": (BENCHMARK, Variant("dirigid s_s=0.4", "dirigid", (("s_s", 0.4),), "tab:blue"),
-             Variant("dirigid cone-only s_s=0.4", "dirigid", (("s_s", 0.4), ("stretching", "cone")), "tab:green")),
+             Variant("dirigid cone-only s_s=0.4", "dirigid", PAPER_CONE_ONLY,
+                     "tab:green")),
     # Fig. 7b: benchmark purple; s_s = 0.4 blue, 0.6 red, 0.8 yellow.
     "cloth": (
         dataclasses.replace(BENCHMARK, color="tab:purple"),
         Variant("dirigid s_s=0.4", "dirigid", (("s_s", 0.4),), "tab:blue"),
         Variant("dirigid s_s=0.6", "dirigid", (("s_s", 0.6),), "tab:red"),
         Variant("dirigid s_s=0.8", "dirigid", (("s_s", 0.8),), "goldenrod"),
-        Variant("dirigid cone-only s_s=0.4", "dirigid", (("s_s", 0.4), ("stretching", "cone")), "tab:green"),
+        Variant("dirigid cone-only s_s=0.4", "dirigid", PAPER_CONE_ONLY,
+                     "tab:green"),
     ),
 }
 

@@ -26,7 +26,9 @@ from dirigid_suite.rollout import run_episode
 
 STUDY_TASKS = (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole"))
 OTHER_TASKS = (("cloth", "covering_two_cylinders"), ("rope", "matching_zig_path"))
-CONTROLLERS = (("benchmark", ()), ("dirigid", ()), ("dirigid cone-only", (("stretching", "cone"),)))
+# The paper's cone-only controller: no stretching rows and no reversal damping (both ours).
+CONTROLLERS = (("benchmark", ()), ("dirigid", ()),
+               ("dirigid cone-only", (("reversal_shrink", 1.0), ("stretching", "cone"))))
 # The stretching rows' gains and margins moved 25% either way (robustness).
 ROBUST_PARAMS = ("kappa", "path_margin", "path_cap", "pair_margin", "pair_cap", "anchor_distance")
 ABOVE_MARGIN = 0.02

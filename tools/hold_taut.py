@@ -1,7 +1,7 @@
 """The hold experiment: is the object quasi-static when held taut against an obstacle, grippers still?
 
 For ``rope.wrapping_cylinder`` and ``cloth.passing_single_pole``, seeds 0-4: drive the object taut
-(``--driver pull``: both grippers at 2 mm per step toward the obstacle; or ``--driver benchmark``)
+(``--driver pull``: both grippers at 1 mm per step toward the obstacle; or ``--driver benchmark``)
 until gamma first exceeds gamma_s, then send zero commands for 100 steps. Prints per task and seed
 gamma's range, the largest edge strain, the 95th-percentile vertex speed over the last 50 steps,
 the deepest penetration and whether it tore; writes ``hold_taut.json`` and ``hold_taut.png``

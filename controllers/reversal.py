@@ -1,0 +1,61 @@
+"""Damping of full-step oscillation: shrink the step when the command turns back.
+
+Measured on ``rope.wrapping_cylinder`` with the stretching rows: held near gamma_t, the grippers
+moved up and down at the full step bound on 89% of steps (the desired motion alternately points at
+the cover points above and below the rope), with the task error flat. As in Rprop, each time a
+command turns back against the previous one (cosine < -0.5 in the step norm's metric) the allowed
+step shrinks by ``shrink``; each step that does not turn back lets it grow again by ``1 / shrink``,
+up to the whole step bound. The command is shrunk toward zero, or, when a row asks for motion
+(backing off an obstacle, shortening a stretched path) so that zero is not feasible, toward the
+least motion the constraints allow: the set's point nearest to zero. Both ends are feasible, so
+every point between them is (convexity).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.projection import project
+
+
+class ReversalDamper:
+    """Per episode: the step scale in (0, 1] and the last command sent.
+
+    Args:
+        shrink: factor applied to the step scale on a reversal (1: off).
+    """
+
+    def __init__(self, shrink: float):
+        self.shrink = float(shrink)
+        self.reset()
+
+    def reset(self) -> None:
+        self.scale = 1.0
+        self.previous: np.ndarray | None = None
+
+    def __call__(self, dq: np.ndarray, cons) -> np.ndarray:
+        """The command to send instead of ``dq`` ((6G,)), feasible for ``cons``."""
+        out = dq
+        if self.shrink < 1.0 and self.previous is not None:
+            step = cons.step
+            z = (dq.reshape(-1, 6) * step.scale)
+            zp = (self.previous.reshape(-1, 6) * step.scale)
+            norms, prev = np.linalg.norm(z, axis=1), np.linalg.norm(zp, axis=1)
+            tiny = 1e-3 * step.d_max
+            cos = np.einsum("gk,gk->g", z, zp) / np.maximum(norms * prev, 1e-300)
+            turned = bool(np.any((cos < -0.5) & (norms > tiny) & (prev > tiny)))
+            self.scale = self.scale * self.shrink if turned else min(1.0, self.scale / self.shrink)
+            if self.scale < 1.0:
+                limit = self.scale * step.d_max
+                factor = np.minimum(1.0, limit / np.maximum(norms, 1e-300))
+                candidate = (dq.reshape(-1, 6) * factor[:, None]).ravel()
+                if cons.feasible(candidate):
+                    out = candidate
+                else:
+                    least, ok = project(np.zeros_like(dq), cons)
+                    if ok:
+                        candidate = least + self.scale * (dq - least)
+                        if cons.feasible(candidate):
+                            out = candidate
+        self.previous = out
+        return out
