@@ -168,8 +168,16 @@ class DirigidController(Controller):
                 raise ValueError(f"solver must be one of {', '.join(map(repr, SOLVERS))}, got {self.solver!r}")
             if self.zero_start not in ("auto", "always", "never"):
                 raise ValueError(f"zero_start must be 'auto', 'always' or 'never', got {self.zero_start!r}")
-            if self.gn_max_iter < 1 or not self.gn_rtol > 0:
-                raise ValueError("gn_max_iter must be >= 1 and gn_rtol > 0")
+            for name in ("max_iter", "gn_max_iter"):
+                if getattr(self, name) < 1:
+                    raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+            for name in ("tol", "gn_rtol", "qp_tol", "plane_range"):
+                value = getattr(self, name)
+                if not (np.isfinite(value) and value > 0):
+                    raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+            if self.cone_sides < 3:
+                raise ValueError(f"cone_sides must be an integer >= 3 (a pyramid has at least 3 faces), "
+                                 f"got {self.cone_sides!r}")
 
     def reset(self, scene) -> None:
         super().reset(scene)

@@ -131,6 +131,18 @@ class DirigidPGDController(Controller):
         max_backtracks: int = 12
         tol: float = 1e-6
 
+        def __post_init__(self) -> None:
+            super().__post_init__()
+            for name in ("iterations", "max_backtracks"):
+                if getattr(self, name) < 1:
+                    raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+            for name, low, high in (("fd_step", 0.0, 1.0), ("shrink", 0.0, 1.0), ("armijo", 0.0, 1.0)):
+                value = getattr(self, name)
+                if not (np.isfinite(value) and low < value < high):
+                    raise ValueError(f"{name} must be in ({low:g}, {high:g}), got {value!r}")
+            if not (np.isfinite(self.tol) and self.tol >= 0):
+                raise ValueError(f"tol must be a finite number >= 0, got {self.tol!r}")
+
     def reset(self, scene) -> None:
         super().reset(scene)
         cfg = self.config
