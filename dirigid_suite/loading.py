@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 from dirigid_suite.environment import Environment
+from dirigid_suite.materials import material_for
 from dirigid_suite.mjcf_builder import build_physics
+from dirigid_suite.scene_checks import scene_problems
 from dirigid_suite.spec import SceneSpec
 from dirigid_suite.task import DeformableTask, TaskConfig
+
+
+class SceneWarning(UserWarning):
+    """A scene that builds but may not mean what its author intended (targets out of reach, an object
+    starting inside an obstacle, a gripper leaving the bounds)."""
+
 
 _TASK_OPTIONS = tuple(f.name for f in dataclasses.fields(TaskConfig))
 
@@ -31,6 +40,8 @@ def load_scene(spec: SceneSpec, gripper: str = "floating", random=None, environm
     if environment_kwargs:
         raise ValueError(f"unknown environment option(s) {sorted(environment_kwargs)}; none are defined")
     config = TaskConfig(gripper=gripper, **task_kwargs)
+    for problem in scene_problems(spec, material_for(spec.object.kind, spec.object.material).radius):
+        warnings.warn(problem, SceneWarning, stacklevel=2)
     if config.gripper == "floating":
         physics = build_physics(spec)
     else:

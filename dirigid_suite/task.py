@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import warnings
 
 import mujoco
 import numpy as np
@@ -205,6 +206,8 @@ class DeformableTask(base.Task):
         self._strain_history = []
         self._move_to_start(physics)
         self._strain_history = []
+        self._steps = 0
+        self._left_bounds = False
         if self.config.init_noise > 0:
             noise = self.random.normal(0.0, self.config.init_noise, size=self._vertex_qpos.shape)
             d.qpos[self._vertex_qpos] += noise
@@ -280,6 +283,8 @@ class DeformableTask(base.Task):
         self._strain_history = self._strain_history[-(self.material.tear_window - 1):] if \
             self.material.tear_window > 1 else []
         self._strain_history.append(float(self._edge_strain(d).max()))
+        self._steps = getattr(self, "_steps", 0) + 1
+        self._warn_if_out_of_bounds(d)
         # Not mj_forward (it costs as much as a physics step): kinematics alone brings the gripper
         # geoms up to date for distance queries; points are read from qpos.
         mujoco.mj_kinematics(m, d)
@@ -307,6 +312,21 @@ class DeformableTask(base.Task):
                         normal[g] = (np.sign(dd) if dd != 0 else 1.0) * v / nv if nv > 1e-12 else 0.0
                         point[g] = fromto[:3]
         return dist, normal, point
+
+    def _warn_if_out_of_bounds(self, d) -> None:
+        """Warn once per episode when a gripper leaves the desired-motion bounds (the field, and so
+        the desired motion, ends there)."""
+        if getattr(self, "_left_bounds", True):
+            return
+        pos = self.grippers.pose(d)[0]
+        low, high = np.asarray(self.spec.bounds.low), np.asarray(self.spec.bounds.high)
+        out = np.flatnonzero(np.any((pos < low) | (pos > high), axis=1))
+        if out.size:
+            self._left_bounds = True
+            g = int(out[0])
+            warnings.warn(f"{self.spec.name}: gripper {self.spec.grippers[g].name!r} left the bounds "
+                          f"{low.tolist()}..{high.tolist()} at step {self._steps} (at {np.round(pos[g], 3).tolist()})",
+                          UserWarning, stacklevel=2)
 
     def _points(self, d) -> np.ndarray:
         # Vertex bodies hang from the world on three world-aligned slide joints: position = body
