@@ -57,16 +57,23 @@ def _sd_capsule(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray
 def _sd_box_core(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Signed distance to an axis-aligned box from the excesses q (K, M) of |coordinates| over the
     half extents, and the unit direction (K, M) >= 0 of the normal in the positive orthant."""
-    inner = q.max(axis=0)  # > 0 exactly when the point is outside
+    inner = np.maximum.reduce(q, axis=0)  # > 0 exactly when the point is outside
+    # Inside: the nearest face is the one of largest excess; keep the first of tied faces so that
+    # the normal stays a unit vector on the diagonal planes. Every column has one face at least, so
+    # more true entries than columns means ties (rare: only those need the loop).
+    face = q == inner
+    if np.count_nonzero(face) > q.shape[1]:
+        for k in range(1, len(q)):
+            face[k] &= ~face[:k].any(axis=0)
     outside = inner > 0.0
+    # Points inside or beside a face (at most one positive excess, the common case near a table):
+    # the distance is the largest excess and the direction that face's, which is what the general
+    # formula below gives too, for half the NumPy calls.
+    if np.count_nonzero(q > 0.0) == np.count_nonzero(outside):
+        return inner, face
     out = np.maximum(q, 0.0)
     outer = np.sqrt((out * out).sum(axis=0))
     dist = np.where(outside, outer, inner)
-    # Inside: the nearest face is the one of largest excess; keep the first of tied faces so that
-    # the normal stays a unit vector on the diagonal planes.
-    face = q == inner
-    for k in range(1, len(q)):
-        face[k] &= ~face[:k].any(axis=0)
     return dist, np.where(outside, out / np.maximum(outer, _TINY), face)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from dirigid_suite.geometry_primitives import LocalDistance
 
-__all__ = ["BOUND", "GUESS", "columns", "newton_entry"]
+__all__ = ["BOUND", "GRAZING_TOL", "GUESS", "columns", "newton_entry"]
 
 # An entry point is accepted once it lies this close to the surface (m): far below the 1e-9 m asked
 # of the queries, above the float64 rounding of coordinates of order 1 m, and below the offsets by
@@ -21,7 +21,7 @@ _SURFACE_TOL = 1e-12
 # step) at an exact tangency, so this cap is not reached in practice; it only bounds the loop.
 _MAX_NEWTON = 64
 # Accepted at the last iteration (grazing contacts); still far below any physical scale.
-_GRAZING_TOL = 1e-9
+GRAZING_TOL = 1e-9
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -184,7 +184,7 @@ def newton_entry(
         rows, o, d, size, t = rows[keep], o[:, keep], d[:, keep], columns(size, keep), t[keep]
     for it in range(_MAX_NEWTON):
         f, n = distance(o + t * d, size)
-        done = np.abs(f) <= (_SURFACE_TOL if it < _MAX_NEWTON - 1 else _GRAZING_TOL)
+        done = np.abs(f) <= (_SURFACE_TOL if it < _MAX_NEWTON - 1 else GRAZING_TOL)
         if done.any():
             lam[rows[done]] = t[done]
             normal[:, rows[done]] = n[:, done]

@@ -551,7 +551,7 @@ def test_bounds_lie_below_the_distance(inflate):
     and the world box of each obstacle."""
     obstacles = ObstacleSet([*SCENE, *ROTATED.values()], inflate)
     p = scene_points(3000, 17)
-    bound = obstacles._bounds.lower_bound(p)
+    bound, _ = obstacles._bounds.lower_bound(p)
     for k, obstacle in enumerate(obstacles.obstacles):
         dist = signed_distance(obstacle, p, inflate)[0]
         assert np.all(bound[k] <= dist + 1e-12), obstacle.name

@@ -4,7 +4,9 @@ For the object of each of the six tasks, at two states (right after reset, and a
 motion), the median wall time of:
 
 - ``model.predict(...)`` (prepare + predict, one command) of directional rigidity without and with
-  obstacle projection, and of diminishing rigidity;
+  obstacle projection, with projection given the state's ``ObstacleDistances`` already computed by the
+  caller (as constraints and scoring need them: built and queried outside the timing), and of
+  diminishing rigidity;
 - ``state.predict(dq)`` alone, on a state prepared once;
 - ``state.predict_batch(dqs)`` for 64 candidate commands;
 
@@ -40,7 +42,7 @@ from dirigid_suite.grippers import quat_to_rot  # noqa: E402
 SMALL_ACTION = (0.0, 0.0, 0.002, 0.0, 0.0, 0.005)
 MOTION_STEPS = 20  # steps of SMALL_ACTION (one sign) between the "reset" and the "moving" state
 BATCH = 64
-VARIANTS = ("directional", "directional+obstacles", "diminishing")
+VARIANTS = ("directional", "directional+obstacles", "directional+shared", "diminishing")
 CALLS = ("predict", "state.predict", "state.predict_batch")
 
 
@@ -49,11 +51,15 @@ def _median_us(samples) -> float:
 
 
 def model_variants(scene) -> dict:
-    """``name -> (model, obstacles)`` of the three timed variants (the paper's default gains)."""
+    """``name -> (model, obstacles, shared)`` of the timed variants (the paper's default gains).
+
+    ``shared``: the caller passes the state's obstacle distances, computed before the timed call.
+    """
     return {
-        "directional": (DirectionalRigidity(), None),
-        "directional+obstacles": (DirectionalRigidity(), scene.obstacle_set),
-        "diminishing": (DiminishingRigidity.for_object(scene.kind), None),
+        "directional": (DirectionalRigidity(), None, False),
+        "directional+obstacles": (DirectionalRigidity(), scene.obstacle_set, False),
+        "directional+shared": (DirectionalRigidity(), scene.obstacle_set, True),
+        "diminishing": (DiminishingRigidity.for_object(scene.kind), None, False),
     }
 
 
@@ -69,9 +75,14 @@ def timed_calls(scene, observation: dict, dq: np.ndarray, dqs: np.ndarray) -> di
     args = (observation["points"], scene.rest_geodesic, scene.grasped, observation["gripper_pos"],
             quat_to_rot(observation["gripper_quat"]))
     calls = {}
-    for name, (model, obstacles) in model_variants(scene).items():
-        state = model.prepare(*args, obstacles=obstacles)
-        calls[(name, "predict")] = lambda m=model, o=obstacles: m.predict(*args, dq, obstacles=o)
+    for name, (model, obstacles, shared) in model_variants(scene).items():
+        kwargs = {"obstacles": obstacles}
+        if shared:
+            # Once per state by the caller (constraints, scoring): the nearest obstacle of each point.
+            kwargs["distances"] = obstacles.distances(args[0])
+            kwargs["distances"].nearest()
+        state = model.prepare(*args, **kwargs)
+        calls[(name, "predict")] = lambda m=model, kw=kwargs: m.predict(*args, dq, **kw)
         calls[(name, "state.predict")] = lambda s=state: s.predict(dq)
         calls[(name, "state.predict_batch")] = lambda s=state: s.predict_batch(dqs)
     return calls

@@ -11,7 +11,10 @@ Both share one signature::
     dps = state.predict_batch(dqs)        # many candidate commands at one state
 
 The per-scene quantities (closest held point, ``rho``, ``theta``) are cached by the identity of the
-``rest_geodesic`` array; see :func:`grasp_topology`.
+``rest_geodesic`` array; see :func:`grasp_topology`. The directional model's obstacle projection reads
+the state's :class:`~dirigid_suite.geometry.ObstacleDistances`; a caller that needs the nearest
+obstacle of each point too (constraints, scoring) builds it once, ``obstacles.distances(points)``, and
+passes it as ``prepare(..., distances=...)`` so that both share one computation.
 """
 
 from controllers.models.diminishing_rigidity import (

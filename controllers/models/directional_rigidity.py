@@ -27,10 +27,11 @@ from controllers.models.grasp_geometry import (
     GraspGeometry,
     check_commands,
     check_gain,
+    construct,
 )
 
 if TYPE_CHECKING:
-    from dirigid_suite.geometry import ObstacleSet
+    from dirigid_suite.geometry import ObstacleDistances, ObstacleSet
 
 # A predicted motion counts as entering an obstacle only if it points inward by more than this
 # fraction of its length: after a projection the normal component is zero up to rounding, and
@@ -46,13 +47,17 @@ _LIFT = 1e-10
 MAX_PROJECTION_PASSES = 4
 
 
-def project_onto_obstacles(points: np.ndarray, dps: np.ndarray, obstacles: ObstacleSet) -> np.ndarray:
+def project_onto_obstacles(
+    points: np.ndarray, dps: np.ndarray, obstacles: ObstacleSet, distances: ObstacleDistances | None = None
+) -> np.ndarray:
     """Eq. 9: remove the part of each predicted motion that penetrates an obstacle.
 
     Args:
         points: ``(P, 3)`` [m] current positions ``p_i``.
         dps: ``(P, 3)`` or ``(N, P, 3)`` [m] predicted displacements.
         obstacles: the obstacles, already inflated by the object's radius.
+        distances: optional ``obstacles.distances(points)``, computed once per state and shared (by
+            the model state, constraints, scoring); built here when not given.
 
     Returns:
         Projected displacements, the shape of ``dps``. If ``p_i -> p_i + dp_i`` first enters an
@@ -63,27 +68,52 @@ def project_onto_obstacles(points: np.ndarray, dps: np.ndarray, obstacles: Obsta
         slide enters another obstacle, the same rule is applied there (up to
         ``MAX_PROJECTION_PASSES``); with one obstacle this is exactly the paper's Eq. 9.
 
-    The first pass is one ``segment_entry`` query over all ``N * P`` segments; later passes query
-    only the segments that entered something.
+    The first pass queries all ``N * P`` segments from the points through ``distances`` (most are
+    dismissed by a bound computed once per state); later passes query only the segments that entered
+    something.
     """
-    shape = dps.shape
-    starts = np.broadcast_to(points, shape).reshape(-1, 3)
-    dp = np.array(dps, dtype=np.float64).reshape(-1, 3)
-    lam, n, ndot, hit = _entries(obstacles, starts, dp)
-    if not hit.any():
+    pts = np.asarray(points, dtype=np.float64)
+    if distances is None:
+        distances = obstacles.distances(pts)
+    elif distances.obstacles is not obstacles:
+        raise ValueError("distances were computed for another obstacle set")
+    elif distances.points.shape != pts.shape or not (distances.points == pts).all():
+        raise ValueError("distances were computed for other points")
+    return _project(distances, np.array(dps, dtype=np.float64))
+
+
+def _project(distances: ObstacleDistances, dp: np.ndarray) -> np.ndarray:
+    """:func:`project_onto_obstacles` on ``dp`` ``(..., P, 3)`` (a fresh array, overwritten)."""
+    shape = dp.shape
+    dp = dp.reshape(-1, 3)
+    if distances.clear(dp):  # the common case: the object is clear of every obstacle
         return dp.reshape(shape)
-    idx = np.flatnonzero(hit)
-    base, rest, lift = _slide(obstacles, starts[idx], dp[idx], lam[hit], n[hit], ndot[hit])
-    dp[idx] = base + rest - starts[idx]
+    vlen = np.sqrt(np.einsum("ij,ij->i", dp, dp))
+    seg = distances.touched(vlen)
+    if not seg.size:  # no segment comes near an obstacle
+        return dp.reshape(shape)
+    if 2 * seg.size >= len(distances.points) == len(dp):
+        # One command touching most points: query them all, without gathers.
+        which, lam, n, ndot = distances.entering(None, dp, vlen, _INWARD_TOL)
+        idx = which
+    else:
+        which, lam, n, ndot = distances.entering(seg, dp[seg], vlen[seg], _INWARD_TOL)
+        idx = seg[which]
+    if not idx.size:
+        return dp.reshape(shape)
+    obstacles = distances.obstacles
+    starts = distances.points[idx % len(distances.points)]
+    base, rest, lift = _slide(obstacles, starts, dp[idx], lam, n, ndot)
+    dp[idx] = base + rest - starts
     for _ in range(MAX_PROJECTION_PASSES - 1):
         lam, n, ndot, hit = _entries(obstacles, base + lift, rest)
         if not hit.any():
             return dp.reshape(shape)
-        idx = idx[hit]
+        idx, starts = idx[hit], starts[hit]
         base, rest, lift = _slide(obstacles, base[hit], rest[hit], lam[hit], n[hit], ndot[hit])
-        dp[idx] = base + rest - starts[idx]
+        dp[idx] = base + rest - starts
     lam, _, _, hit = _entries(obstacles, base + lift, rest)
-    dp[idx[hit]] = base[hit] + lam[hit, None] * rest[hit] - starts[idx[hit]]
+    dp[idx[hit]] = base[hit] + lam[hit, None] * rest[hit] - starts[hit]
     return dp.reshape(shape)
 
 
@@ -113,20 +143,48 @@ def _unit_commands(dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     A translation shorter than ``DIRECTION_EPS`` has no direction: its unit vector is 0.
     """
     num_n, num_g, _ = dx.shape
-    if num_n == 1:
-        # One command (the common single-prediction call): G <= 2 norms in Python floats cost a
-        # third of the numpy calls, whose fixed overhead dominates at this size.
-        unit, moving = [], []
-        for x, y, z in dx[0].tolist():
-            norm = math.sqrt(x * x + y * y + z * z)
-            s = 1.0 / norm if norm >= DIRECTION_EPS else 0.0
-            unit += (x * s, y * s, z * s)
-            moving.append(1.0 if norm >= DIRECTION_EPS else 0.0)
-        return np.array(unit)[None], np.array(moving)[None]
     norm = np.sqrt(np.einsum("ngk,ngk->ng", dx, dx))
     moving = (norm >= DIRECTION_EPS).astype(np.float64)
     inv = moving / np.maximum(norm, DIRECTION_EPS)
     return (dx * inv[..., None]).reshape(num_n, 3 * num_g), moving
+
+
+def _single_command(c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One command ``c`` ``(G, 6)`` -> ``select`` ``(3G, G)``, ``moving`` ``(G,)``, ``dx`` ``(G, 3)``,
+    ``cross`` ``(3G, 3)``.
+
+    ``d_unit.reshape(P, 3G) @ select = cos`` (``select[3g + k, g] = unit_gk``, block-diagonal; a column
+    of zeros for a gripper that does not translate, whose ``moving`` is 0). ``cross`` stacks the
+    transposed cross-product matrices, ``cross[3g + b, a] = [dth_g]_x[a, b]``, so that
+    ``W @ cross = sum_g dth_g x W_g`` for rows of stacked 3-vectors ``W = [W_0, W_1, ...]``. Built from
+    Python floats in one array: at G <= 2 grippers that is cheaper than NumPy calls per quantity.
+    """
+    num_g = len(c)
+    select = [0.0] * (3 * num_g * num_g)
+    moving, cross = [], []
+    for g, (x, y, z, a, b, c3) in enumerate(c.tolist()):
+        norm = math.sqrt(x * x + y * y + z * z)
+        if norm >= DIRECTION_EPS:  # otherwise no direction: unit 0, moving 0, so alpha = 1
+            s = 1.0 / norm
+            select[3 * g * num_g + g] = x * s
+            select[(3 * g + 1) * num_g + g] = y * s
+            select[(3 * g + 2) * num_g + g] = z * s
+        moving.append(1.0 if norm >= DIRECTION_EPS else 0.0)
+        cross += (0.0, c3, -b, -c3, 0.0, a, b, -a, 0.0)
+    flat = np.array(select + moving + cross)
+    a, b = 3 * num_g * num_g, 3 * num_g * num_g + num_g
+    return flat[:a].reshape(3 * num_g, num_g), flat[a:b], c[:, :3], flat[b:].reshape(3 * num_g, 3)
+
+
+def _static_factors(k_g: float, k_r: float):
+    """``topology -> (rigid_f, k_g rho, exp(-k_r rho), theta exp(-k_r rho) repeated (P, 3G))``: the
+    per-scene factors of one directional-rigidity model, cached on the topology."""
+
+    def make(topo):
+        lever_weight = np.repeat(topo.theta_decay(k_r), 3, axis=1)  # weight of each lever component
+        return topo.rigid_f, topo.scaled_rho(k_g), topo.decay(k_r), lever_weight
+
+    return make
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
@@ -144,6 +202,12 @@ class DirectionalRigidityState(GeometryView):
         alpha_gain: ``(P, G)`` [-], ``k_g * rho_ig``, zero where ``alpha`` is 1 whatever the command
             (held points, undefined direction): ``alpha = exp(alpha_gain * (cos - 1))``.
         obstacles: the obstacle set used for Eq. 9, or None.
+        distances: the :class:`~dirigid_suite.geometry.ObstacleDistances` of ``points`` used for Eq. 9
+            (given to :meth:`DirectionalRigidity.prepare`, or built on first use), or None without
+            obstacles. Share it: its ``dist``, ``normal``, ``penetration`` are the state's.
+
+    The distances and the batch maps are built on first use and kept: a state is cheap to prepare
+    for one prediction, and fast for many. Not thread-safe while they are built.
     """
 
     geometry: GraspGeometry
@@ -153,31 +217,64 @@ class DirectionalRigidityState(GeometryView):
     d_unit: np.ndarray
     alpha_gain: np.ndarray
     obstacles: ObstacleSet | None = None
-    # (3G, P*G) block matrix: stacked dx @ it = d_unit_ig . dx_g, one matmul for all candidates.
-    _cos_map: np.ndarray = dataclasses.field(default=None, repr=False)
     # (P, G): theta * beta, the command-independent part of the translational weight.
     _trans_gain: np.ndarray = dataclasses.field(default=None, repr=False)
-    # (3G, 3P): stacked dth @ it = sum_g theta w_r (dth_g x r_ig), stacked over points.
-    _rot_map_t: np.ndarray = dataclasses.field(default=None, repr=False)
+    # (P, 3G): theta w_r r_ig, stacked over grippers; the rotation term is `_lever @ cross(dth)`.
+    _lever: np.ndarray = dataclasses.field(default=None, repr=False)
+    # Built on first use (see the properties below): the distances, and the batch maps.
+    _lazy: dict = dataclasses.field(default_factory=dict, repr=False)
 
     @classmethod
-    def build(cls, geometry: GraspGeometry, k_g: float, k_D: float, k_r: float, obstacles=None):
+    def build(
+        cls, geometry: GraspGeometry, k_g: float, k_D: float, k_r: float, obstacles=None, distances=None
+    ) -> DirectionalRigidityState:
         """Compute the command-independent factors of :class:`DirectionalRigidity` for ``geometry``."""
         topo = geometry.topology
+        num_p, num_g = topo.num_points, topo.num_grippers
+        rigid_f, gain, w_r, lever_weight = topo.cached(("directional", k_g, k_r), _static_factors(k_g, k_r))
         # |d|/rho is the paper's tautness ratio; a held point (rho = 0) is taut by definition.
         ratio = geometry.d_norm * topo.inv_rho
-        ratio += topo.rigid_f
+        ratio += rigid_f
         beta = np.minimum(ratio, 1.0, out=ratio)
         beta **= k_D
-        w_r = topo.decay(k_r)
         defined = geometry.d_norm >= DIRECTION_EPS
-        inv_norm = defined / np.maximum(geometry.d_norm, DIRECTION_EPS)
-        d_unit = geometry.d * inv_norm[..., None]
-        alpha_gain = defined * topo.scaled_rho(k_g)
-        cos_map = geometry.dot_map(d_unit)
-        trans_gain = topo.theta * beta
-        rot_map_t = geometry.rotation_map(topo.theta_decay(k_r)).T
-        return cls(geometry, k_g, beta, w_r, d_unit, alpha_gain, obstacles, cos_map, trans_gain, rot_map_t)
+        # 1 / inf = 0: no direction where |d| is below DIRECTION_EPS.
+        inv_norm = 1.0 / np.where(defined, geometry.d_norm, np.inf)
+        d_unit = geometry.d * inv_norm.reshape(num_p, num_g, 1)
+        lever = lever_weight * geometry.r.reshape(num_p, 3 * num_g)
+        return construct(
+            cls, geometry=geometry, k_g=k_g, beta=beta, w_r=w_r, d_unit=d_unit, alpha_gain=defined * gain,
+            obstacles=obstacles, _trans_gain=topo.theta * beta, _lever=lever,
+            _lazy={} if distances is None else {"distances": distances},
+        )
+
+    @property
+    def distances(self) -> ObstacleDistances | None:
+        """The obstacle distances of the state's points (built on first use), or None without obstacles."""
+        if self.obstacles is None:
+            return None
+        out = self._lazy.get("distances")
+        if out is None:
+            # The state's points are a validated private copy, never modified.
+            out = self._lazy["distances"] = self.obstacles.distances(self.geometry.points, check=False)
+        return out
+
+    @property
+    def _cos_map(self) -> np.ndarray:
+        """(3G, P*G) block matrix: stacked dx @ it = d_unit_ig . dx_g, one matmul for all candidates."""
+        out = self._lazy.get("cos_map")
+        if out is None:
+            out = self._lazy["cos_map"] = self.geometry.dot_map(self.d_unit)
+        return out
+
+    @property
+    def _rot_map_t(self) -> np.ndarray:
+        """(3G, 3P): stacked dth @ it = sum_g theta w_r (dth_g x r_ig), stacked over points."""
+        out = self._lazy.get("rot_map_t")
+        if out is None:
+            lever = self._lever.reshape(self.geometry.r.shape)
+            out = self._lazy["rot_map_t"] = self.geometry.lever_rotation_map(lever).T
+        return out
 
     def _alpha(self, dx: np.ndarray) -> np.ndarray:
         """``dx`` ``(N, G, 3)`` -> ``alpha`` ``(N, P, G)``."""
@@ -186,6 +283,10 @@ class DirectionalRigidityState(GeometryView):
         # A gripper that does not translate has unit 0 and moving 0: cos - 1 = 0, alpha = 1.
         cos_m1 = (unit @ self._cos_map).reshape(num_n, self.alpha_gain.shape[0], num_g)
         cos_m1 -= moving[:, None, :]
+        return self._attenuation(cos_m1)
+
+    def _attenuation(self, cos_m1: np.ndarray) -> np.ndarray:
+        """``cos - 1`` ``(..., P, G)`` -> ``alpha`` in place."""
         np.minimum(cos_m1, 0.0, out=cos_m1)  # rounding of unit vectors must not give alpha > 1
         cos_m1 *= self.alpha_gain
         return np.exp(cos_m1, out=cos_m1)
@@ -202,7 +303,21 @@ class DirectionalRigidityState(GeometryView):
         dp = w @ dx  # (N, P, G) @ (N, G, 3): sum over grippers
         dp += (c[..., 3:].reshape(num_n, 3 * num_g) @ self._rot_map_t).reshape(dp.shape)
         if project and self.obstacles is not None:
-            dp = project_onto_obstacles(self.geometry.points, dp, self.obstacles)
+            dp = _project(self.distances, dp)
+        return dp
+
+    def _predict_one(self, c: np.ndarray, project: bool) -> np.ndarray:
+        """:meth:`predict` for one command ``c`` ``(G, 6)``: the batch formula in fewer, smaller products."""
+        select, moving, dx, cross = _single_command(c)
+        num_p, num_g = self._trans_gain.shape
+        cos_m1 = self.d_unit.reshape(num_p, 3 * num_g) @ select
+        cos_m1 -= moving
+        w = self._attenuation(cos_m1)
+        w *= self._trans_gain
+        dp = w @ dx
+        dp += self._lever @ cross
+        if project and self.obstacles is not None:
+            dp = _project(self.distances, dp)
         return dp
 
     def predict(self, dq, project: bool = True) -> np.ndarray:
@@ -210,7 +325,7 @@ class DirectionalRigidityState(GeometryView):
 
         ``project=False`` skips the obstacle projection (Eq. 9) even when obstacles were given.
         """
-        return self._predict(check_commands(dq, self.geometry.num_grippers, batch=False), project)[0]
+        return self._predict_one(check_commands(dq, self.geometry.num_grippers, batch=False)[0], project)
 
     def predict_batch(self, dqs, project: bool = True) -> np.ndarray:
         """Predicted displacements ``(N, P, 3)`` [m] for ``N`` commands ``dqs`` ``(N, 6G)``."""
@@ -223,7 +338,7 @@ class DirectionalRigidityState(GeometryView):
             raise ValueError(f"dps must have shape (P, 3) or (N, P, 3) with P = {self.geometry.num_points}")
         if self.obstacles is None:
             return dps.copy()
-        return project_onto_obstacles(self.geometry.points, dps, self.obstacles)
+        return _project(self.distances, dps.copy())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -254,6 +369,7 @@ class DirectionalRigidity:
         gripper_pos,
         gripper_rot,
         obstacles: ObstacleSet | None = None,
+        distances: ObstacleDistances | None = None,
     ) -> DirectionalRigidityState:
         """Compute everything that does not depend on the command, once per state.
 
@@ -265,21 +381,42 @@ class DirectionalRigidity:
             gripper_pos: ``(G, 3)`` [m] gripper origins.
             gripper_rot: ``(G, 3, 3)`` gripper rotations.
             obstacles: None or an ``ObstacleSet`` already inflated by the object's radius.
+            distances: None or ``obstacles.distances(points)``, already computed for this state (e.g.
+                for constraints or scoring), so that Eq. 9 reuses it; ``obstacles`` may then be
+                omitted. Without it the state builds its own on the first projection.
         """
-        if obstacles is not None and not callable(getattr(obstacles, "segment_entry", None)):
-            raise TypeError(f"obstacles must be None or an ObstacleSet, got {type(obstacles).__name__}")
+        obstacles = _check_obstacles(obstacles, distances)
         geometry = GraspGeometry.compute(points, rest_geodesic, grasped, gripper_pos, gripper_rot)
-        return DirectionalRigidityState.build(geometry, self.k_g, self.k_D, self.k_r, obstacles)
+        if distances is not None:
+            pts = distances.points
+            if pts.shape != geometry.points.shape or not (pts == geometry.points).all():
+                raise ValueError("distances were computed for other points than this state's")
+        return DirectionalRigidityState.build(geometry, self.k_g, self.k_D, self.k_r, obstacles, distances)
 
     def predict(
-        self, points, rest_geodesic, grasped, gripper_pos, gripper_rot, dq, obstacles=None
+        self, points, rest_geodesic, grasped, gripper_pos, gripper_rot, dq, obstacles=None, distances=None
     ) -> np.ndarray:
         """Predicted displacement ``(P, 3)`` [m] for one command ``dq`` ``(6G,)``; see :meth:`prepare`."""
-        return self.prepare(points, rest_geodesic, grasped, gripper_pos, gripper_rot, obstacles).predict(dq)
+        state = self.prepare(points, rest_geodesic, grasped, gripper_pos, gripper_rot, obstacles, distances)
+        return state.predict(dq)
 
     def predict_batch(
-        self, points, rest_geodesic, grasped, gripper_pos, gripper_rot, dqs, obstacles=None
+        self, points, rest_geodesic, grasped, gripper_pos, gripper_rot, dqs, obstacles=None, distances=None
     ) -> np.ndarray:
         """Predicted displacements ``(N, P, 3)`` [m] for commands ``dqs`` ``(N, 6G)``."""
-        state = self.prepare(points, rest_geodesic, grasped, gripper_pos, gripper_rot, obstacles)
+        state = self.prepare(points, rest_geodesic, grasped, gripper_pos, gripper_rot, obstacles, distances)
         return state.predict_batch(dqs)
+
+
+def _check_obstacles(obstacles, distances):
+    """The obstacle set of a state: ``obstacles``, or that of ``distances``; TypeError/ValueError if bad."""
+    if distances is not None:
+        if not callable(getattr(distances, "entries", None)):
+            raise TypeError(f"distances must be None or ObstacleDistances, got {type(distances).__name__}")
+        if obstacles is None:
+            return distances.obstacles
+        if distances.obstacles is not obstacles:
+            raise ValueError("distances were computed for another obstacle set")
+    if obstacles is not None and not callable(getattr(obstacles, "distances", None)):
+        raise TypeError(f"obstacles must be None or an ObstacleSet, got {type(obstacles).__name__}")
+    return obstacles

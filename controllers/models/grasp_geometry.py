@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import math
 import threading
 from collections.abc import Sequence
 
@@ -27,10 +28,14 @@ import numpy as np
 RIGID_RHO = 1e-12
 # Below this length (metres) a direction is undefined (alpha = 1 then).
 DIRECTION_EPS = 1e-9
+# The native float64 dtype: an identity test is much cheaper than comparing dtypes.
+_F64 = np.dtype(np.float64)
 
 _CACHE_SIZE = 8
 _cache: collections.OrderedDict[tuple, tuple[np.ndarray, GraspTopology]] = collections.OrderedDict()
 _cache_lock = threading.Lock()
+# (rest_geodesic, grasped, topology) of the last lookup whose grasp sets are immutable; see _remember.
+_last_hit: tuple = (None, None, None)
 
 
 def _readonly(*arrays: np.ndarray) -> None:
@@ -58,9 +63,61 @@ def check_array(name: str, value, shape: tuple, labels: tuple, copy: bool = Fals
     )
     if not ok:
         raise ValueError(f"{name} must have shape {_shape_text(shape, labels)}, got {arr.shape}")
-    if not np.isfinite(arr).all():
+    if not _all_finite(arr):
         raise ValueError(f"{name} contains NaN or inf")
     return arr
+
+
+def _is_f64(arr: np.ndarray) -> bool:
+    """Whether ``arr`` holds native float64 (the dtype singleton first: comparing dtypes costs more)."""
+    dtype = arr.dtype
+    return dtype is _F64 or dtype == _F64
+
+
+def construct(cls, **fields):
+    """A frozen dataclass ``cls`` from all its ``fields``, without the generated ``__init__``.
+
+    That ``__init__`` sets each field through ``object.__setattr__`` and costs as much as several
+    NumPy calls; the states are built on every model call. ``cls`` must not need ``__post_init__``.
+    """
+    out = object.__new__(cls)
+    out.__dict__.update(fields)
+    return out
+
+
+def _all_finite(arr: np.ndarray) -> bool:
+    """Whether every entry of ``arr`` is finite.
+
+    A sum of squares is finite only if every entry is, and one dot product costs half of
+    ``isfinite(arr).all()`` at these sizes; huge finite entries that overflow it get the exact test.
+    """
+    flat = arr.reshape(-1)
+    return math.isfinite(flat.dot(flat)) or bool(np.isfinite(arr).all())
+
+
+def _state_arrays(points, gripper_pos, gripper_rot, num_p: int, num_g: int):
+    """Validated float64 copies of ``points`` ``(P, 3)``, ``gripper_pos`` ``(G, 3)``, ``gripper_rot``
+    ``(G, 3, 3)``: copies, so that a state does not change when the caller reuses its buffers.
+
+    The three share one buffer, copied and checked in two NumPy calls when they are float64 arrays
+    (this runs on every model call); otherwise, and on any failure, :func:`check_array` converts each
+    and words the error.
+    """
+    shapes = ((num_p, 3), (num_g, 3), (num_g, 3, 3))
+    arrays = (points, gripper_pos, gripper_rot)
+    # The usual call passes float64 arrays: attribute checks only, then one copy into one buffer.
+    if (
+        type(points) is np.ndarray and type(gripper_pos) is np.ndarray and type(gripper_rot) is np.ndarray
+        and _is_f64(points) and _is_f64(gripper_pos) and _is_f64(gripper_rot)
+        and points.shape == shapes[0] and gripper_pos.shape == shapes[1] and gripper_rot.shape == shapes[2]
+    ):
+        buf = np.concatenate((points.ravel(), gripper_pos.ravel(), gripper_rot.ravel()))
+        if _all_finite(buf):
+            a, b = 3 * num_p, 3 * num_p + 3 * num_g
+            return buf[:a].reshape(num_p, 3), buf[a:b].reshape(num_g, 3), buf[b:].reshape(num_g, 3, 3)
+    names, labels = ("points", "gripper_pos", "gripper_rot"), (("P", "3"), ("G", "3"), ("G", "3", "3"))
+    checked = zip(names, arrays, shapes, labels, strict=True)
+    return tuple(check_array(name, a, shape, lab, copy=True) for name, a, shape, lab in checked)
 
 
 def _shape_text(shape: tuple, labels: tuple) -> str:
@@ -157,6 +214,8 @@ class GraspTopology:
     # Scatter layouts of rotation_map() and dot_map(), which are rebuilt every state.
     _rot_layout: tuple = dataclasses.field(default=(), repr=False)
     _dot_dst: np.ndarray | None = dataclasses.field(default=None, repr=False)
+    # (P*G*3,) flat indices of p_c(i,g) in the flattened points: d is one 1-D take per state.
+    _closest_flat: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     def __repr__(self) -> str:
         return f"GraspTopology(P={self.num_points}, G={self.num_grippers})"
@@ -190,10 +249,20 @@ class GraspTopology:
         out = self._memo.get(key)
         if out is None:
             out = make()
-            out.flags.writeable = False
+            for array in out if isinstance(out, tuple) else (out,):
+                array.flags.writeable = False
             if len(self._memo) < 32:  # a few models share a scene; do not grow without bound
                 self._memo[key] = out
         return out
+
+    def cached(self, key, make):
+        """``make(self)``, an array or a tuple of arrays, memoised under ``key`` and made read-only.
+
+        For a model's static per-scene factors (keyed by the model's parameters): one lookup per
+        state instead of one per factor.
+        """
+        out = self._memo.get(key)
+        return out if out is not None else self._memoise(key, lambda: make(self))
 
     @classmethod
     def build(cls, rest_geodesic, grasped: Sequence) -> GraspTopology:
@@ -216,8 +285,10 @@ class GraspTopology:
         rot_layout = _rotation_layout(num_p, num_g)
         p, g, k = np.meshgrid(np.arange(num_p), np.arange(num_g), np.arange(3), indexing="ij")
         dot_dst = (((g * 3 + k) * num_p + p) * num_g + g).ravel()
-        _readonly(closest, rho, rigid, theta, inv_rho, dot_dst, *rot_layout)
-        return cls(sets, closest, rho, rigid, theta, inv_rho, _rot_layout=rot_layout, _dot_dst=dot_dst)
+        closest_flat = (closest[:, :, None] * 3 + np.arange(3)).ravel()
+        _readonly(closest, rho, rigid, theta, inv_rho, dot_dst, closest_flat, *rot_layout)
+        return cls(sets, closest, rho, rigid, theta, inv_rho, _rot_layout=rot_layout, _dot_dst=dot_dst,
+                   _closest_flat=closest_flat)
 
 
 # dth x r = M(r) dth with M = [[0, r_z, -r_y], [-r_z, 0, r_x], [r_y, -r_x, 0]]:
@@ -248,8 +319,12 @@ def grasp_topology(rest_geodesic, grasped: Sequence) -> GraspTopology:
     ``rest_geodesic`` array (the cache keeps a reference, so the identity cannot be recycled) and
     the contents of the grasp sets. ``rest_geodesic`` is therefore treated as immutable: after
     editing it in place, call :func:`clear_topology_cache`. Passing a fresh array (e.g. a list)
-    each call is correct but re-validates the ``(P, P)`` matrix every time.
+    each call is correct but re-validates the ``(P, P)`` matrix every time. Grasp sets passed as the
+    same tuple of read-only arrays (``Scene.grasped``) as the last call skip even the lookup.
     """
+    last = _last_hit
+    if last[1] is grasped and last[0] is rest_geodesic and last[2] is not None:
+        return last[2]
     try:
         sets = tuple((a.dtype.str, a.shape, a.tobytes()) for a in map(np.asarray, grasped))
         key = (id(rest_geodesic), sets)
@@ -259,6 +334,7 @@ def grasp_topology(rest_geodesic, grasped: Sequence) -> GraspTopology:
         hit = _cache.get(key)
         if hit is not None and hit[0] is rest_geodesic:
             _cache.move_to_end(key)
+            _remember(rest_geodesic, grasped, hit[1])
             return hit[1]
     topo = GraspTopology.build(rest_geodesic, grasped)
     if isinstance(rest_geodesic, np.ndarray):
@@ -266,13 +342,30 @@ def grasp_topology(rest_geodesic, grasped: Sequence) -> GraspTopology:
             _cache[key] = (rest_geodesic, topo)
             while len(_cache) > _CACHE_SIZE:
                 _cache.popitem(last=False)
+        _remember(rest_geodesic, grasped, topo)
     return topo
+
+
+def _remember(rest_geodesic, grasped, topo: GraspTopology) -> None:
+    """Keep the last hit for the identity fast path of :func:`grasp_topology`.
+
+    Only grasp sets that cannot change behind the cache's back qualify: a tuple (not a list, which
+    can be refilled) of read-only arrays that own their data, such as ``Scene.grasped``. Then the same
+    objects mean the same contents, and the lookup skips hashing the grasp sets.
+    """
+    global _last_hit
+    if type(grasped) is tuple and all(
+        type(a) is np.ndarray and not a.flags.writeable and a.flags.owndata for a in grasped
+    ):
+        _last_hit = (rest_geodesic, grasped, topo)
 
 
 def clear_topology_cache() -> None:
     """Forget every cached :class:`GraspTopology` (needed only after mutating a rest metric in place)."""
+    global _last_hit
     with _cache_lock:
         _cache.clear()
+        _last_hit = (None, None, None)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -303,15 +396,12 @@ class GraspGeometry:
         """Validate the inputs and compute the state's quantities (the topology comes from the cache)."""
         topo = grasp_topology(rest_geodesic, grasped)
         num_p, num_g = topo.closest.shape
-        # Copies: the state must not change if the caller reuses its buffers.
-        pts = check_array("points", points, (num_p, 3), ("P", "3"), copy=True)
-        pos = check_array("gripper_pos", gripper_pos, (num_g, 3), ("G", "3"), copy=True)
-        rot = check_array("gripper_rot", gripper_rot, (num_g, 3, 3), ("G", "3", "3"), copy=True)
-        d = pts[topo.closest]
+        pts, pos, rot = _state_arrays(points, gripper_pos, gripper_rot, num_p, num_g)
+        d = pts.reshape(-1).take(topo._closest_flat).reshape(num_p, num_g, 3)
         d -= pts[:, None, :]
         d_norm = np.sqrt(np.einsum("pgk,pgk->pg", d, d))
         r = pts[:, None, :] - pos[None, :, :]
-        return cls(topo, pts, pos, rot, d, d_norm, r)
+        return construct(cls, topology=topo, points=pts, gripper_pos=pos, gripper_rot=rot, d=d, d_norm=d_norm, r=r)
 
     def __repr__(self) -> str:
         return f"GraspGeometry(P={self.num_points}, G={self.num_grippers})"
@@ -351,11 +441,14 @@ class GraspGeometry:
         ``dth`` is the stacked ``(3G,)`` world rotation vectors; ``weight`` is ``(P, G)``. This is the
         small-angle rotational Jacobian of the paper (Eq. 6), written for world-frame rotation vectors.
         """
-        num_p, num_g = weight.shape
+        return self.lever_rotation_map(weight[:, :, None] * self.r)
+
+    def lever_rotation_map(self, lever: np.ndarray) -> np.ndarray:
+        """:meth:`rotation_map` from the weighted lever arms ``weight_ig * r_ig`` ``(P, G, 3)`` [m]."""
+        num_p, num_g, _ = lever.shape
         src, dst, sign = self.topology._rot_layout
-        wr = (weight[:, :, None] * self.r).reshape(-1)  # (P, G, 3) flattened
         m = np.zeros(9 * num_p * num_g)
-        m[dst] = wr[src] * sign
+        m[dst] = lever.reshape(-1)[src] * sign
         return m.reshape(3 * num_p, 3 * num_g)
 
     def dot_map(self, vectors: np.ndarray) -> np.ndarray:
