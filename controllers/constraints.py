@@ -249,7 +249,8 @@ def _stretch_anchors(scene, every_grasped: bool = False) -> tuple[tuple[int, int
 
 
 def build_constraints(scene, observation: dict, l_c: float, s_s: float,
-                      step: StepBound | None = None, stretching: StretchRowParams | None = None) -> ConstraintSet:
+                      step: StepBound | None = None, stretching: StretchRowParams | None = None,
+                      distances=None) -> ConstraintSet:
     """The constraints of §5 at ``observation``.
 
     Args:
@@ -260,6 +261,8 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         step: the step bound (default ``scene.step_bound``).
         stretching: parameters of the stretching rows beyond the paper (path and pair rows, cones
             on every grasped point at the edge of a grasp); None: the paper's cone only.
+        distances: the state's :class:`~dirigid_suite.geometry.ObstacleDistances` if the caller has
+            them (shared, not recomputed).
 
     When a gripper is already closer than ``l_c``, the collision row asks it to back off by at most
     half a step bound, so that the step bound and the collision rows alone always leave a command
@@ -290,7 +293,9 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
     if stretching is not None:
         gamma = float(observation["stretch_ratio"])
         path = path_rows(scene, points, pos, gamma, d_max, stretching)
-        distance = scene.obstacle_set.signed_distance(points)[0] if scene.obstacles else None
+        if distances is None and scene.obstacles:
+            distances = scene.obstacle_set.distances(points)
+        distance = None if distances is None else distances.dist
         pair = pair_rows(scene, points, pos, distance, d_max, stretching)
         stretch = StretchRows(np.vstack([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),
                               path.kind + pair.kind)

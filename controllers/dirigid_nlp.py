@@ -328,7 +328,8 @@ class DirigidController(Controller):
         t0 = time.perf_counter()
         cfg = self.config
         problem = Problem(self.scene, observation, self.model)
-        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params())
+        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params(),
+                                 distances=problem.distances)
         solve = self._solve_gauss_newton if cfg.solver == "gauss_newton" else self._solve_nlp
         cons, candidates, iters, solver_evals, status = solve(problem, full, observation)
         # Candidates: the solver's answer, the warm start and no motion; send the feasible one with

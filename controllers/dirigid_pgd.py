@@ -155,7 +155,8 @@ class DirigidPGDController(Controller):
         t0 = time.perf_counter()
         cfg = self.config
         problem = Problem(self.scene, observation, self.model)
-        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params())
+        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params(),
+                                 distances=problem.distances)
         cons, warm, status = feasible_set(self._previous, full)
         # Start from the better of the previous command (warm start) and no motion, made feasible.
         starts = [warm] if cons.feasible(warm) else []

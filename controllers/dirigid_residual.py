@@ -173,7 +173,10 @@ def point_parameters(problem, observation: dict, scene, d_max: float, plane_rang
     plane_n = np.zeros_like(pos)
     plane_l = np.full(len(index), FAR)
     if scene.obstacles and len(index):
-        dist, normal, _ = scene.obstacle_set.signed_distance(pos)
+        if getattr(problem, "distances", None) is not None:
+            dist, normal = problem.distances.dist[index], problem.distances.normal[index]
+        else:
+            dist, normal, _ = scene.obstacle_set.signed_distance(pos)
         near = dist < plane_range * d_max
         plane_n[near] = normal[near]
         plane_l[near] = np.maximum(dist[near], 0.0)

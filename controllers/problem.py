@@ -29,9 +29,13 @@ class Problem:
 
     def __init__(self, scene, observation: dict, model: DirectionalRigidity):
         self.scene = scene
+        points = np.asarray(observation["points"], float)
+        # One obstacle query per state, shared by the model, the constraints and the scoring.
+        self.distances = scene.obstacle_set.distances(points) if scene.obstacles else None
         self.state = model.prepare(
-            observation["points"], scene.rest_geodesic, scene.grasped, observation["gripper_pos"],
+            points, scene.rest_geodesic, scene.grasped, observation["gripper_pos"],
             gripper_rotations(observation), obstacles=scene.obstacle_set if scene.obstacles else None,
+            distances=self.distances,
         )
         self.gripper_pos = np.asarray(observation["gripper_pos"], float)
         self.delta = np.asarray(observation["desired_delta"], float)
@@ -39,7 +43,8 @@ class Problem:
         # Only weighted points enter the objective: predict all (cheap), project only those.
         self._active = np.flatnonzero(self.weight > 0)
         self._obstacles = self.state.obstacles
-        self._active_points = np.asarray(observation["points"], float)[self._active]
+        self._active_points = points[self._active]
+        self._active_distances = None if self.distances is None else self.distances.take(self._active)
         self.evals = 0
 
     def objective_batch(self, dqs: np.ndarray) -> np.ndarray:
@@ -50,7 +55,7 @@ class Problem:
             return np.zeros(len(dqs))
         dps = self.state.predict_batch(dqs, project=False)[:, self._active]
         if self._obstacles is not None:
-            dps = project_onto_obstacles(self._active_points, dps, self._obstacles)
+            dps = project_onto_obstacles(self._active_points, dps, self._obstacles, distances=self._active_distances)
         err = self.delta[None, self._active] - dps
         return np.einsum("p,npk,npk->n", self.weight[self._active], err, err)
 
