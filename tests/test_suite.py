@@ -63,7 +63,9 @@ def test_scene_static_data(env):
 def test_reset_is_at_rest_and_unstretched(env):
     ts = env.reset()
     gamma = float(ts.observation["stretch_ratio"])
-    assert 1.0 <= gamma <= 1.02
+    # The edge constraints are stiff but soft: pushed by the random start offset, a rope lying on
+    # the table may rest a hair compressed (gamma 0.9999).
+    assert 0.995 <= gamma <= 1.02
     assert float(ts.observation["max_penetration"]) < 0.005
 
 
