@@ -49,7 +49,7 @@ class DirigidParams:
     path_margin: float = 0.04
     path_cap: float = 0.5
     pair_count: int = 4
-    pair_margin: float = 0.005
+    pair_margin: float = 0.015
     pair_cap: float = 0.1
     anchor_distance: float = 0.004
     reversal_shrink: float = 0.5

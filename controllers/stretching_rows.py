@@ -47,7 +47,9 @@ class StretchRowParams:
         path_margin: ``gamma_t = gamma_s - path_margin`` for the path rows.
         path_cap: a path row asks for at most ``path_cap * d_max`` of shortening per step.
         pair_count: the most strained point pairs that get a pair row.
-        pair_margin: ``gamma_t' = gamma_s - pair_margin`` for the pair rows.
+        pair_margin: ``gamma_t' = gamma_s - pair_margin`` for the pair rows (cloth pole task, seeds 2, 4,
+            7, steps above gamma_s + 0.02 of 250: 34/29/40 at 0.005, 13/5/8 at 0.012, 8/-/2 at 0.02
+            with a higher task error; 0.015 between).
         pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
         k_D, k_r: the directional-rigidity gains of the linearised model.
@@ -57,7 +59,7 @@ class StretchRowParams:
     path_margin: float = 0.04
     path_cap: float = 0.5
     pair_count: int = 4
-    pair_margin: float = 0.005
+    pair_margin: float = 0.015
     pair_cap: float = 0.1
     anchor_distance: float = 0.004
     k_D: float = 10.0
