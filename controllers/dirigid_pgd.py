@@ -35,8 +35,11 @@ class DirigidParams:
             :mod:`controllers.stretching_rows`) or ``"cone"`` (the paper's cone-only controller).
         kappa, path_margin, path_cap, pair_count, pair_margin, pair_cap, anchor_distance: the
             stretching rows' gains and margins (:class:`~controllers.stretching_rows.StretchRowParams`).
-        reversal_shrink: the step shrinks by this factor each time the command turns back, and
-            grows back by its inverse otherwise (:mod:`controllers.reversal`; 1: off).
+        reversal_shrink: the step shrinks by this factor each time the command turns back at full
+            step, and grows back by its inverse otherwise (:mod:`controllers.reversal`; 1, the
+            default: off). Measured at 0.5: full-step reversals on rope.wrapping_cylinder 89% -> 0%
+            of steps, but a worse task error (zig path 0.10 -> 0.22 m, two cylinders seed 0 5.6 -> 11.5 m),
+            so it is not on by default.
     """
 
     k_g: float = 4.0
@@ -52,7 +55,7 @@ class DirigidParams:
     pair_margin: float = 0.015
     pair_cap: float = 0.1
     anchor_distance: float = 0.004
-    reversal_shrink: float = 0.5
+    reversal_shrink: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.s_s < 1.0:

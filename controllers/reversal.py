@@ -3,7 +3,8 @@
 Measured on ``rope.wrapping_cylinder`` with the stretching rows: held near gamma_t, the grippers
 moved up and down at the full step bound on 89% of steps (the desired motion alternately points at
 the cover points above and below the rope), with the task error flat. As in Rprop, each time a
-command turns back against the previous one (cosine < -0.5 in the step norm's metric) the allowed
+command turns back against the previous one at (nearly) full step (cosine < -0.5 in the step
+norm's metric, both over half the bound, the previous one relative to the shrunk bound) the allowed
 step shrinks by ``shrink``; each step that does not turn back lets it grow again by ``1 / shrink``,
 up to the whole step bound. The command is shrunk toward zero, or, when a row asks for motion
 (backing off an obstacle, shortening a stretched path) so that zero is not feasible, toward the
@@ -41,9 +42,11 @@ class ReversalDamper:
             z = (dq.reshape(-1, 6) * step.scale)
             zp = (self.previous.reshape(-1, 6) * step.scale)
             norms, prev = np.linalg.norm(z, axis=1), np.linalg.norm(zp, axis=1)
-            tiny = 1e-3 * step.d_max
+            # Only a full-step reversal counts (both commands over half the bound): small corrections
+            # near a goal turn back too, and damping them stalled the last centimetres of a task.
+            big = 0.5 * step.d_max
             cos = np.einsum("gk,gk->g", z, zp) / np.maximum(norms * prev, 1e-300)
-            turned = bool(np.any((cos < -0.5) & (norms > tiny) & (prev > tiny)))
+            turned = bool(np.any((cos < -0.5) & (norms > big) & (prev > big * self.scale)))
             self.scale = self.scale * self.shrink if turned else min(1.0, self.scale / self.shrink)
             if self.scale < 1.0:
                 limit = self.scale * step.d_max

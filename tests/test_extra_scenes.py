@@ -34,3 +34,17 @@ def test_reversals_count_full_steps_that_turn_back():
     forth = np.array([[0.01, 0, 0, 0, 0, 0]])
     commands = np.stack([forth, -forth, forth, 0.1 * forth])  # (T, G, 6): two reversals at full step
     assert reversals(commands, step) == pytest.approx(2 / 3)
+
+
+def test_reversal_damper_halves_full_steps_that_turn_back_and_keeps_the_set():
+    from controllers.constraints import ConstraintSet
+    from controllers.reversal import ReversalDamper
+
+    cons = ConstraintSet.step_only(1, StepBound(0.01))
+    damper = ReversalDamper(0.5)
+    forth = np.array([0.01, 0, 0, 0, 0, 0])
+    assert np.allclose(damper(forth, cons), forth)
+    back = damper(-forth, cons)  # turned back at full step: half a step
+    assert np.allclose(back, -0.5 * forth) and cons.feasible(back)
+    assert np.allclose(damper(forth, cons), 0.25 * forth)  # and again
+    assert np.allclose(ReversalDamper(1.0)(-forth, cons), -forth)  # off
