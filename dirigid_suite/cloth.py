@@ -101,7 +101,7 @@ def pull_turn_scene() -> SceneSpec:
         # bound must admit it as written.
         d_max=0.06,
         max_rotation=0.05,
-        bounds=Bounds((-0.6, -0.5, 0.7), (1.4, 0.5, 1.0), 0.05),
+        bounds=Bounds((-0.6, -0.5, 0.65), (1.4, 0.5, 1.0), 0.05),
         time_limit_steps=550,
         gamma_s=GAMMA_S,
         script=(

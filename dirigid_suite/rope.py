@@ -98,7 +98,7 @@ def pull_turn_scene() -> SceneSpec:
         # bound must admit it as written.
         d_max=0.06,
         max_rotation=0.05,
-        bounds=Bounds((-0.7, -0.6, 0.7), (1.9, 0.6, 1.0), 0.05),
+        bounds=Bounds((-0.7, -0.6, 0.65), (1.9, 0.6, 1.0), 0.05),
         time_limit_steps=1000,
         gamma_s=GAMMA_S,
         script=script,
