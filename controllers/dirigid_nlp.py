@@ -36,7 +36,6 @@ import numpy as np
 
 from controllers.base import Controller, ControllerInfo
 from controllers.conic import ConicQP, ConicQPCache
-from controllers.constraints import build_constraints
 from controllers.dirigid_pgd import DirigidParams
 from controllers.dirigid_residual import ResidualMap, point_parameters, point_prediction, point_residual, point_rows
 from controllers.gauss_newton import gauss_newton
@@ -327,9 +326,7 @@ class DirigidController(Controller):
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
         cfg = self.config
-        problem = Problem(self.scene, observation, self.model)
-        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params(),
-                                 distances=problem.distances)
+        problem, full = cfg.formulate(self.scene, observation, self.model)
         solve = self._solve_gauss_newton if cfg.solver == "gauss_newton" else self._solve_nlp
         cons, candidates, iters, solver_evals, status = solve(problem, full, observation)
         # Candidates: the solver's answer, the warm start and no motion; send the feasible one with

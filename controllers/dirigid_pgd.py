@@ -48,13 +48,14 @@ class DirigidParams:
     s_s: float = 0.4
     l_c: float = 0.023
     stretching: str = "rows"
-    kappa: float = 0.5
-    path_margin: float = 0.04
-    path_cap: float = 0.5
-    pair_count: int = 4
-    pair_margin: float = 0.015
-    pair_cap: float = 0.1
-    anchor_distance: float = 0.004
+    # The stretching rows' defaults live in StretchRowParams (one copy).
+    kappa: float = StretchRowParams.kappa
+    path_margin: float = StretchRowParams.path_margin
+    path_cap: float = StretchRowParams.path_cap
+    pair_count: int = StretchRowParams.pair_count
+    pair_margin: float = StretchRowParams.pair_margin
+    pair_cap: float = StretchRowParams.pair_cap
+    anchor_distance: float = StretchRowParams.anchor_distance
     reversal_shrink: float = 1.0
 
     def __post_init__(self) -> None:
@@ -71,6 +72,14 @@ class DirigidParams:
             raise ValueError(f"reversal_shrink must be in (0, 1], got {self.reversal_shrink!r}")
         if self.pair_count < 0:
             raise ValueError(f"pair_count must be >= 0, got {self.pair_count}")
+
+    def formulate(self, scene, observation: dict, model: DirectionalRigidity):
+        """``(problem, constraints)`` at ``observation``: the objective of Eq. 1 and the full feasible
+        set, sharing one obstacle query."""
+        problem = Problem(scene, observation, model)
+        full = build_constraints(scene, observation, self.l_c, self.s_s, stretching=self.stretch_params(),
+                                 distances=problem.distances)
+        return problem, full
 
     def stretch_params(self) -> StretchRowParams | None:
         """The stretching rows' parameters, or None for the paper's cone-only controller."""
@@ -157,9 +166,7 @@ class DirigidPGDController(Controller):
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
         cfg = self.config
-        problem = Problem(self.scene, observation, self.model)
-        full = build_constraints(self.scene, observation, cfg.l_c, cfg.s_s, stretching=cfg.stretch_params(),
-                                 distances=problem.distances)
+        problem, full = cfg.formulate(self.scene, observation, self.model)
         cons, warm, status = feasible_set(self._previous, full)
         # Start from the better of the previous command (warm start) and no motion, made feasible.
         starts = [warm] if cons.feasible(warm) else []
