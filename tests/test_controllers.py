@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import pytest
+from rollout_states import rollout_states
 
 import controllers
 import dirigid_suite
@@ -19,19 +18,7 @@ L_C, S_S = 0.023, 0.4
 OPTIMISERS = ("benchmark", "dirigid", "dirigid_pgd")
 
 
-@functools.cache
-def _states(domain: str, task: str, count: int = 6, seed: int = 0):
-    """Observations along a short random rollout (object moved, stretched a little)."""
-    env = dirigid_suite.load(domain, task, task_kwargs={"random": seed})
-    rng = np.random.default_rng(seed)
-    ts = env.reset()
-    out = [ts.observation]
-    size = env.action_spec().shape
-    for _ in range(count - 1):
-        for _ in range(4):
-            ts = env.step(rng.uniform(-0.005, 0.005, size))
-        out.append(ts.observation)
-    return env.task.scene, tuple(out)
+_states = rollout_states
 
 
 def _variants(scene, obs: dict, rng: np.random.Generator):

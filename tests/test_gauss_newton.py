@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import functools
-
 import casadi as ca
 import numpy as np
 import pytest
+from rollout_states import rollout_states
 
 import controllers
-import dirigid_suite
 from controllers.conic import ConicQP, ConicQPCache, solve_qp
 from controllers.constraints import build_constraints
 from controllers.dirigid_nlp import _point_objective
@@ -112,20 +110,7 @@ def test_conic_qp_updates_match_fresh_solves_and_bound_the_minimum():
     assert len(cache._qps) == 1  # one structure, one Clarabel problem
 
 
-@functools.cache
-def _states(domain: str, task: str, count: int = 6, seed: int = 0, gripper: str | None = None):
-    """Observations along a short random rollout (object moved, stretched a little)."""
-    kwargs = {"random": seed} if gripper is None else {"random": seed, "gripper": gripper}
-    env = dirigid_suite.load(domain, task, task_kwargs=kwargs)
-    rng = np.random.default_rng(seed)
-    ts = env.reset()
-    out = [ts.observation]
-    size = env.action_spec().shape
-    for _ in range(count - 1):
-        for _ in range(4):
-            ts = env.step(rng.uniform(-0.005, 0.005, size))
-        out.append(ts.observation)
-    return env.task.scene, tuple(out)
+_states = rollout_states
 
 
 def _variants(scene, obs: dict, rng: np.random.Generator):
