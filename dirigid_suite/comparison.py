@@ -177,6 +177,10 @@ def compare(controllers: Sequence[str], tasks: Sequence[str], seeds: Sequence[in
     ]
     rows = list(done.values())
     started = time.perf_counter()
+    if done and not jobs:
+        log(f"all {len(done)} episodes are already in {csv_path} (--resume): nothing to run")
+    elif done:
+        log(f"{len(done)} episodes already in {csv_path} (--resume); running the other {len(jobs)}")
 
     def finished(row: dict) -> None:
         with open(csv_path, "a", newline="") as f:  # reopened per row: on disk as soon as it is known

@@ -43,15 +43,15 @@ class EpisodeResult:
         """Headline numbers of the episode."""
         m = self.metrics
         out = {
-            "steps": float(self.steps),
+            "steps": int(self.steps),
             "final_task_error": float(m["task_error"][-1]) if self.steps else float("nan"),
             "max_stretch_ratio": float(np.max(m["stretch_ratio"])) if self.steps else float("nan"),
             "max_edge_strain": float(np.max(m["max_edge_strain"])) if self.steps else float("nan"),
             "max_penetration": float(np.max(m["max_penetration"])) if self.steps else float("nan"),
             "mean_solve_time_ms": 1e3 * float(np.mean(m["solve_time_s"])) if self.steps else float("nan"),
-            "torn": float(self.torn),
-            "unstable": float(self.unstable),
-            "success": float(self.success),
+            "torn": int(self.torn),
+            "unstable": int(self.unstable),
+            "success": int(self.success),
             "wall_time_s": self.wall_time_s,
         }
         return out
