@@ -21,6 +21,7 @@ import numpy as np
 
 import controllers
 import dirigid_suite
+from dirigid_suite.paper_common import agg_figure
 from dirigid_suite.rollout import run_episode
 
 HOLD_TASKS = (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole"))
@@ -154,11 +155,7 @@ def hold_table(results: dict) -> str:
 
 def plot_hold(results: dict, path: pathlib.Path) -> None:
     """gamma, max edge strain and max vertex speed against hold time, one column per task."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5 * len(results), 8), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = agg_figure(figsize=(5 * len(results), 8), layout="constrained")
     axes = fig.subplots(3, len(results), squeeze=False)
     keys = (("stretch_ratio", "gamma"), ("max_edge_strain", "max edge strain"), ("max_vertex_speed", "max speed [m/s]"))
     for col, (name, runs) in enumerate(results.items()):

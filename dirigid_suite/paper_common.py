@@ -103,7 +103,7 @@ def _write_json(data: dict, path: pathlib.Path) -> dict:
     return data
 
 
-def _agg_figure(**kwargs):
+def agg_figure(**kwargs):
     """A :class:`matplotlib.figure.Figure` on its own Agg canvas: it draws to files and to pixel
     buffers (``canvas.buffer_rgba()``) with no display and without touching pyplot's backend."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -123,12 +123,12 @@ class _Figures:
 
     @staticmethod
     def subplots(*args, figsize=None, layout=None, **kwargs):
-        fig = _agg_figure(figsize=figsize, layout=layout)
+        fig = agg_figure(figsize=figsize, layout=layout)
         return fig, fig.subplots(*args, **kwargs)
 
     @staticmethod
     def figure(figsize=None, dpi=None):
-        return _agg_figure(figsize=figsize, dpi=dpi)
+        return agg_figure(figsize=figsize, dpi=dpi)
 
     @staticmethod
     def imsave(path, image) -> None:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import json
-import os
 import pathlib
 
 import numpy as np
@@ -73,23 +72,18 @@ def reversals(commands: np.ndarray, step) -> float:
 
 def run(ep: Episode) -> dict:
     """The summary of one episode (a plain dict, for JSON)."""
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     env = _load(ep.scene, ep.seed)
     ctrl = controllers.make(ep.controller, **dict(ep.overrides))
-    commands, statuses = [], {}
+    commands, statuses, torn = [], {}, []
 
     def observe(before, action, after, info):
         commands.append(np.asarray(action, float).reshape(-1, 6))
         statuses[info.status] = statuses.get(info.status, 0) + 1
+        torn.append(bool(after["torn"]))  # the task's own (sustained) tear rule
 
     result = run_episode(env, ctrl, steps=ep.steps, observers=(observe,), seed=ep.seed)
-    task, m = env.task, result.metrics
-    scene = task.scene
-    strain = m["max_edge_strain"]
-    window = task.material.tear_window
-    sustained = np.array([strain[max(0, k - window + 1): k + 1].min() if k >= window - 1 else 0.0
-                          for k in range(len(strain))])
-    torn = np.flatnonzero(sustained > scene.tear_strain)
+    m, scene = result.metrics, env.task.scene
+    torn = np.flatnonzero(torn)
     gamma = m["stretch_ratio"]
     return {
         "scene": ep.scene, "label": ep.label, "controller": ep.controller, "overrides": dict(ep.overrides),

@@ -6,6 +6,7 @@ Variants (gripper mode, time limit, step bound, noise) are constructor arguments
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import warnings
@@ -113,7 +114,10 @@ class DeformableTask(base.Task):
         self._last: dict[str, np.ndarray] = {}
         # Largest edge strain of the last ``tear_window`` control steps (newest last): ``torn`` is
         # a sustained overstretch, not one step's spike.
-        self._strain_history: list[float] = []
+        self._strain_history: collections.deque[float] = collections.deque(maxlen=self.material.tear_window)
+        self._strain: np.ndarray | None = None  # (E,) edge strains after the last step (shared with the observation)
+        self._steps = 0  # control steps of this episode
+        self._left_bounds = False  # a gripper left the bounds this episode (warned once)
         self.start_offset = np.zeros(3)  # [m] this episode's random translation of the start poses
 
     # -- set-up ---------------------------------------------------------------------------------
@@ -203,9 +207,9 @@ class DeformableTask(base.Task):
         mujoco.mj_resetData(m, d)
         self.grippers.reset()
         self.unstable = False
-        self._strain_history = []
         self._move_to_start(physics)
-        self._strain_history = []
+        self._strain_history.clear()  # the start motion is not part of the episode
+        self._strain = None
         self._steps = 0
         self._left_bounds = False
         if self.config.init_noise > 0:
@@ -280,10 +284,9 @@ class DeformableTask(base.Task):
                 self.unstable = True
                 break
         self.grippers.end_step(d)
-        self._strain_history = self._strain_history[-(self.material.tear_window - 1):] if \
-            self.material.tear_window > 1 else []
-        self._strain_history.append(float(self._edge_strain(d).max()))
-        self._steps = getattr(self, "_steps", 0) + 1
+        self._strain = self._edge_strain(d)
+        self._strain_history.append(float(self._strain.max()))
+        self._steps += 1
         self._warn_if_out_of_bounds(d)
         # Not mj_forward (it costs as much as a physics step): kinematics alone brings the gripper
         # geoms up to date for distance queries; points are read from qpos.
@@ -316,7 +319,7 @@ class DeformableTask(base.Task):
     def _warn_if_out_of_bounds(self, d) -> None:
         """Warn once per episode when a gripper leaves the desired-motion bounds (the field, and so
         the desired motion, ends there)."""
-        if getattr(self, "_left_bounds", True):
+        if self._left_bounds:
             return
         pos = self.grippers.pose(d)[0]
         low, high = np.asarray(self.spec.bounds.low), np.asarray(self.spec.bounds.high)
@@ -339,10 +342,9 @@ class DeformableTask(base.Task):
     def sustained_strain(self) -> float:
         """The smallest of the largest edge strains of the last ``tear_window`` control steps: the
         strain the object has held for that long (0 before that many steps)."""
-        window = self.material.tear_window
-        if len(self._strain_history) < window:
+        if len(self._strain_history) < self.material.tear_window:
             return 0.0
-        return float(min(self._strain_history[-window:]))
+        return float(min(self._strain_history))
 
     def observation_values(self, physics) -> dict[str, np.ndarray]:
         """All observations of the current state (cached until the state changes)."""
@@ -353,7 +355,9 @@ class DeformableTask(base.Task):
         vel = d.qvel[self._vertex_dofs].reshape(-1, 3)
         pos, quat = self.grippers.pose(d)
         desired = self.goal(points)
-        strain = metrics.edge_strain(points, self._edges, self._rest_edge)
+        # After a step its strains are already known (the tear rule needed them); after a reset not.
+        strain = self._strain if self._strain is not None else metrics.edge_strain(points, self._edges,
+                                                                                     self._rest_edge)
         arm_mode = self.config.gripper != "floating"
         if arm_mode:
             # The hand is the arms' last link: its row of the per-link query is the gripper's.
