@@ -89,19 +89,13 @@ class StepBound:
             t, r = z[:3], z[3:]
             a, b = float(np.linalg.norm(t)), float(np.linalg.norm(r))
             # Reduce to the quarter plane (a, b) = (|t|, |r|): project onto {a^2 + b^2 <= d^2, b <= rho}.
-            if b > rho:
-                b_new = rho
-                a_new = min(a, float(np.sqrt(max(d * d - rho * rho, 0.0))))
-                # The cylinder's projection may still leave the ball: then the ball's radial point
-                # if it keeps b <= rho, else the corner (both constraints tight).
-                if a * a + b * b > d * d and b * d / np.hypot(a, b) <= rho:
-                    f = d / np.hypot(a, b)
-                    a_new, b_new = a * f, b * f
-            elif a * a + b * b > d * d:
-                f = d / np.hypot(a, b)
+            # The ball's (radial) projection is the answer when it keeps b <= rho; otherwise b = rho
+            # is tight and a is cut to the ball's edge there (the cylinder's projection, or the corner).
+            f = min(1.0, d / np.hypot(a, b)) if a or b else 1.0
+            if b * f <= rho:
                 a_new, b_new = a * f, b * f
             else:
-                a_new, b_new = a, b
+                a_new, b_new = min(a, float(np.sqrt(max(d * d - rho * rho, 0.0)))), rho
             out[g, :3] = t * (a_new / a) if a > 0 else 0.0
             out[g, 3:] = r * (b_new / b) if b > 0 else 0.0
         return (out / self.scale).ravel()
