@@ -20,9 +20,9 @@ import dataclasses
 import functools
 
 import numpy as np
-from scipy.sparse import csgraph, csr_matrix
 
 from controllers.motion import point_motion_map, skew
+from controllers.rest_paths import grasp_pairs
 from controllers.stretching_rows import StretchRowParams, StretchRows, pair_rows, path_rows
 from dirigid_suite.step_bound import StepBound
 
@@ -221,30 +221,17 @@ def _stretch_anchors(scene, every_grasped: bool = False) -> tuple[tuple[int, int
     ``every_grasped`` also (g, k, a, next) for every other vertex ``a`` held by ``g`` whose next
     vertex toward ``I_k`` is not held by ``g`` (the edge of a grasped patch: where a rotation of the
     gripper moves the object too). Static per scene."""
-    rho = scene.rest_geodesic
     out = []
-    graph = csr_matrix(
-        (scene.rest_edge_lengths, (scene.edges[:, 0], scene.edges[:, 1])),
-        shape=(scene.num_points, scene.num_points),
-    )
-    for g, held_g in enumerate(scene.grasped):
-        for k, held_k in enumerate(scene.grasped):
-            if k == g:
-                continue
-            sub = rho[np.ix_(held_g, held_k)]
-            a, b = np.unravel_index(np.argmin(sub), sub.shape)
-            i_g, i_k = int(held_g[a]), int(held_k[b])
-            # Shortest rest path through the mesh from I_k; its predecessor of I_g is the next
-            # vertex from I_g toward I_k (rope: the neighbour; cloth: along the mesh geodesic).
-            _, pred = csgraph.dijkstra(graph, directed=False, indices=i_k, return_predecessors=True)
-            nxt = int(pred[i_g]) if pred[i_g] >= 0 else i_k
-            out.append((g, k, i_g, nxt))
-            if every_grasped:
-                held = set(int(h) for h in held_g)
-                for a_g in sorted(held - {i_g}):
-                    nxt_a = int(pred[a_g]) if pred[a_g] >= 0 else i_k
-                    if nxt_a not in held:
-                        out.append((g, k, a_g, nxt_a))
+    for pair in grasp_pairs(scene):
+        # The rest path's next vertex from I_g toward I_k (rope: the neighbour; cloth: along the
+        # mesh geodesic).
+        out.append((pair.g, pair.k, pair.i_g, pair.next_toward(pair.i_g)))
+        if every_grasped:
+            held = set(int(h) for h in scene.grasped[pair.g])
+            for a_g in sorted(held - {pair.i_g}):
+                nxt_a = pair.next_toward(a_g)
+                if nxt_a not in held:
+                    out.append((pair.g, pair.k, a_g, nxt_a))
     return tuple(out)
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.models import DirectionalRigidity, project_onto_obstacles
-from dirigid_suite.grippers import quat_to_rot
+from dirigid_suite.transforms import quat_to_rot
 
 
 def gripper_rotations(observation: dict) -> np.ndarray:

@@ -30,10 +30,10 @@ import dataclasses
 import functools
 
 import numpy as np
-from scipy.sparse import csgraph, csr_matrix
 from scipy.spatial import distance
 
 from controllers.motion import point_motion_map
+from controllers.rest_paths import grasp_pairs
 
 STRETCHING_MODES = ("rows", "cone")
 
@@ -85,20 +85,7 @@ def _topology(scene) -> dict:
     """Static per scene: the rest shortest paths between gripper pairs, each point's nearest grasped
     vertex and rest geodesic per gripper, the structural edges with one end grasped."""
     rho = scene.rest_geodesic
-    graph = csr_matrix((scene.rest_edge_lengths, (scene.edges[:, 0], scene.edges[:, 1])),
-                       shape=(scene.num_points, scene.num_points))
-    paths = []
-    for g in range(scene.num_grippers):
-        for k in range(g + 1, scene.num_grippers):
-            held_g, held_k = scene.grasped[g], scene.grasped[k]
-            sub = rho[np.ix_(held_g, held_k)]
-            a, b = np.unravel_index(np.argmin(sub), sub.shape)
-            i_g, i_k = int(held_g[a]), int(held_k[b])
-            _, pred = csgraph.dijkstra(graph, directed=False, indices=i_k, return_predecessors=True)
-            path = [i_g]
-            while path[-1] != i_k:
-                path.append(int(pred[path[-1]]))
-            paths.append((g, k, np.array(path)))
+    paths = [(pair.g, pair.k, pair.path()) for pair in grasp_pairs(scene) if pair.g < pair.k]
     nearest = np.stack([np.asarray(h)[np.argmin(rho[:, h], axis=1)] for h in scene.grasped], axis=1)  # (P, G)
     rho_g = np.stack([rho[:, h].min(axis=1) for h in scene.grasped], axis=1)  # (P, G)
     grasped = np.zeros(scene.num_points, bool)

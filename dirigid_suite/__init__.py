@@ -5,68 +5,62 @@
 >>> ts = env.reset()
 >>> ts.observation["points"].shape
 (30, 3)
+
+The public names below are loaded on first use (PEP 562), so that the NumPy-only modules
+(``transforms``, ``geometry``, ``metrics``, ``step_bound``, ``spec``, ``scene``) import without MuJoCo:
+``import controllers`` needs them and nothing of the simulator.
 """
 
 from __future__ import annotations
 
+import importlib
+
 # Headless by default: the OpenGL backend is chosen before anything imports MuJoCo or dm_control
-# (the one deliberate import-time effect of the package; a MUJOCO_GL the user set is kept).
+# (the one deliberate import-time effect of the package: an environment variable, and a MUJOCO_GL
+# the user set is kept).
 from dirigid_suite.headless import choose_gl_backend
 
 choose_gl_backend()
 
-from dirigid_suite import cloth, rope  # noqa: E402
-from dirigid_suite.desired_motion import cache_dir, clear_cache  # noqa: E402
-from dirigid_suite.environment import Environment  # noqa: E402
-from dirigid_suite.loading import load_scene  # noqa: E402
-from dirigid_suite.scene import Scene  # noqa: E402
-from dirigid_suite.spec import (  # noqa: E402
-    Bounds,
-    GoalSpec,
-    GripperSpec,
-    ObjectSpec,
-    Obstacle,
-    SceneSpec,
-    ScriptSegment,
-)
-from dirigid_suite.task import TaskConfig  # noqa: E402
+# public name -> module that defines it
+_PUBLIC = {
+    "ALL_TASKS": "dirigid_suite.registry",
+    "TASKS_BY_DOMAIN": "dirigid_suite.registry",
+    "TASKS_BY_TAG": "dirigid_suite.registry",
+    "CONTROL": "dirigid_suite.registry",
+    "STRETCHING": "dirigid_suite.registry",
+    "TASK_PERFORMANCE": "dirigid_suite.registry",
+    "MODEL_ACCURACY": "dirigid_suite.registry",
+    "load": "dirigid_suite.registry",
+    "scene_spec": "dirigid_suite.registry",
+    "load_scene": "dirigid_suite.loading",
+    "SceneWarning": "dirigid_suite.loading",
+    "TaskConfig": "dirigid_suite.task",
+    "cache_dir": "dirigid_suite.desired_motion",
+    "clear_cache": "dirigid_suite.desired_motion",
+    "Scene": "dirigid_suite.scene",
+    "Obstacle": "dirigid_suite.geometry",
+    "ArmBase": "dirigid_suite.spec",
+    "ArmLayout": "dirigid_suite.spec",
+    "Bounds": "dirigid_suite.spec",
+    "GoalSpec": "dirigid_suite.spec",
+    "GripperSpec": "dirigid_suite.spec",
+    "ObjectSpec": "dirigid_suite.spec",
+    "SceneSpec": "dirigid_suite.spec",
+    "ScriptSegment": "dirigid_suite.spec",
+}
 
-_DOMAINS = {"rope": rope, "cloth": cloth}
-
-ALL_TASKS: tuple[tuple[str, str], ...] = tuple(
-    (domain, task) for domain, module in _DOMAINS.items() for task in module.SUITE
-)
-TASKS_BY_DOMAIN: dict[str, tuple[str, ...]] = {d: tuple(m.SUITE) for d, m in _DOMAINS.items()}
-
-
-def scene_spec(domain_name: str, task_name: str) -> SceneSpec:
-    """The :class:`SceneSpec` of a registered task (without building it)."""
-    if domain_name not in _DOMAINS or task_name not in _DOMAINS[domain_name].SCENES:
-        raise ValueError(f"unknown task {domain_name}.{task_name}; valid: "
-                         + ", ".join(f"{d}.{t}" for d, t in ALL_TASKS))
-    return _DOMAINS[domain_name].SCENES[task_name]()
-
-
-def load(domain_name: str, task_name: str, task_kwargs=None, environment_kwargs=None) -> Environment:
-    """The environment of a registered task, dm_control style.
-
-    Args:
-        domain_name: ``"rope"`` or ``"cloth"``.
-        task_name: a task of that domain (see :data:`ALL_TASKS`).
-        task_kwargs: ``random`` (seed), ``gripper`` and the fields of :class:`TaskConfig`.
-        environment_kwargs: reserved (must be empty).
-    """
-    if domain_name not in _DOMAINS:
-        raise ValueError(f"unknown domain {domain_name!r}; valid domains: {sorted(_DOMAINS)}")
-    suite = _DOMAINS[domain_name].SUITE
-    if task_name not in suite:
-        valid = [f"{domain_name}.{t}" for t in suite]
-        raise ValueError(f"unknown task {domain_name}.{task_name!r}; valid tasks: {valid}")
-    return suite[task_name](environment_kwargs=environment_kwargs, **(task_kwargs or {}))
+__all__ = sorted(_PUBLIC)
 
 
-__all__ = [
-    "ALL_TASKS", "TASKS_BY_DOMAIN", "Bounds", "Environment", "GoalSpec", "GripperSpec", "ObjectSpec",
-    "Obstacle", "Scene", "SceneSpec", "ScriptSegment", "TaskConfig", "cache_dir", "clear_cache", "load", "scene_spec",
-    "load_scene",
-]
+def __getattr__(name: str):
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'dirigid_suite' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -1,7 +1,8 @@
 """The ``dirigid`` command line: list, run, compare, bench, reproduce.
 
-The work is done in :mod:`dirigid_suite.rollout` and :mod:`dirigid_suite.experiments`; this module
-only parses arguments and reports bad ones as usage errors naming what is valid.
+The work is done in :mod:`dirigid_suite.rollout` and :mod:`dirigid_suite.experiments` (``compare``,
+``sim_speed`` for ``bench``, ``reproduce``); this module only parses arguments, reports bad ones as
+usage errors naming what is valid, and shows progress (:mod:`dirigid_suite.experiments.progress`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,18 @@ import sys
 
 import numpy as np
 
-from dirigid_suite import experiments
+from dirigid_suite.experiments import progress
+from dirigid_suite.experiments.command_line import int_at_least
+from dirigid_suite.experiments.compare import (
+    check_controllers,
+    compare,
+    markdown_table,
+    split_task,
+    summarise,
+    task_ids,
+)
+from dirigid_suite.experiments.reproduce import reproduce
+from dirigid_suite.experiments.sim_speed import bench
 from dirigid_suite.rollout import run_episode
 
 
@@ -33,16 +45,6 @@ def _parse_set(items: list[str]) -> dict:
         except (ValueError, SyntaxError):
             out[key.strip()] = value
     return out
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
-    return value
 
 
 def _writable_file(parser, path: str | None, option: str) -> None:
@@ -119,34 +121,23 @@ def _cmd_run(args, parser) -> int:
         ctrl = controllers.make(args.controller, **overrides)
     except (ValueError, TypeError, argparse.ArgumentTypeError) as exc:
         parser.error(str(exc))
-    show = not args.quiet and sys.stderr.isatty()
-    if show:
-        print(f"building {args.domain}.{args.task} ({args.gripper}) and settling the object ...", file=sys.stderr)
+    progress.note(f"building {args.domain}.{args.task} ({args.gripper}) and settling the object ...")
     task_kwargs = {"random": args.seed, "gripper": args.gripper}
     env = dirigid_suite.load(args.domain, args.task, task_kwargs=task_kwargs)
     steps = args.steps if args.steps is not None else env.task.time_limit_steps
-    bar = None
-    if show:
-        from tqdm import tqdm
+    with progress.steps(steps, args.controller) as bar:
+        try:
+            if args.rrd:
+                from dirigid_suite.recording import record_episode  # rerun: 0.3 s to import, only when recording
 
-        bar = tqdm(total=steps, unit="step", file=sys.stderr, dynamic_ncols=True, desc=f"{args.controller}")
-    done = [0]
-
-    def on_step(k: int) -> None:
-        done[0] = k
-        if bar is not None:
-            bar.update(1)
-
-    try:
-        result = run_episode(env, ctrl, steps=steps, rrd_path=args.rrd, seed=args.seed, on_step=on_step)
-    except KeyboardInterrupt:
-        if bar is not None:
+                result = record_episode(args.rrd, env, ctrl, steps=steps, seed=args.seed, observers=(bar,))
+            else:
+                result = run_episode(env, ctrl, steps=steps, seed=args.seed, observers=(bar,))
+        except KeyboardInterrupt:
             bar.close()
-        where = f"; the recording {args.rrd} is readable up to there" if args.rrd else ""
-        print(f"interrupted after {done[0]} of {steps} steps{where}", file=sys.stderr)
-        return 130
-    if bar is not None:
-        bar.close()
+            where = f"; the recording {args.rrd} is readable up to there" if args.rrd else ""
+            print(f"interrupted after {bar.done} of {steps} steps{where}", file=sys.stderr)
+            return 130
     print(result.summary_table())
     if args.rrd:
         print(f"recording: {args.rrd}  (open with: rerun {args.rrd})")
@@ -156,35 +147,34 @@ def _cmd_run(args, parser) -> int:
 def _check_names(parser, tasks=(), ctrls=()) -> None:
     try:
         for t in tasks:
-            experiments.split_task(t)
-        experiments.check_controllers(ctrls)
+            split_task(t)
+        check_controllers(ctrls)
     except ValueError as exc:
         parser.error(str(exc))
 
 
 def _cmd_compare(args, parser) -> int:
     ctrls = _csv(args.controllers)
-    tasks = _csv(args.tasks) if args.tasks else list(experiments.task_ids("control"))
+    tasks = _csv(args.tasks) if args.tasks else list(task_ids("control"))
     if not ctrls:
         parser.error("--controllers needs at least one name")
     _check_names(parser, tasks, ctrls)
     _writable_folder(parser, args.out, "--out")
-    rows = experiments.compare(ctrls, tasks, args.seeds, steps=args.steps, workers=args.workers, out=args.out,
-                               record=args.record, resume=args.resume, gripper=args.gripper)
+    rows = compare(ctrls, tasks, args.seeds, steps=args.steps, workers=args.workers, out=args.out,
+                   record=args.record, resume=args.resume, gripper=args.gripper)
     metrics = ("steps", "final_task_error", "max_stretch_ratio", "max_penetration", "mean_solve_time_ms")
-    print(experiments.markdown_table(experiments.summarise(rows, metrics), ("task", "controller", "episodes",
-                                                                            *metrics)))
+    print(markdown_table(summarise(rows, metrics), ("task", "controller", "episodes", *metrics)))
     out = pathlib.Path(args.out)
     print(f"results: {out / 'results.csv'}; plots: {out / 'final_task_error.png'}, {out / 'max_stretch_ratio.png'}")
     return 1 if any(r.get("error") for r in rows) else 0
 
 
 def _cmd_bench(args, parser) -> int:
-    tasks = _csv(args.tasks) if args.tasks else list(experiments.task_ids())
+    tasks = _csv(args.tasks) if args.tasks else list(task_ids())
     _check_names(parser, tasks)
-    rows = experiments.bench(tasks, steps=args.steps, seed=args.seed)
-    print(experiments.markdown_table(rows, ("task", "points", "steps", "reset_s", "step_ms", "steps_per_s",
-                                            "realtime_factor"), fmt=".3g"))
+    rows = bench(tasks, steps=args.steps, seed=args.seed)
+    print(markdown_table(rows, ("task", "points", "steps", "reset_s", "step_ms", "steps_per_s", "realtime_factor"),
+                         fmt=".3g"))
     print("(zero controller; step = controller + simulation + observations; real-time factor = dt / step)")
     return 0
 
@@ -193,12 +183,17 @@ def _cmd_reproduce(args, parser) -> int:
     tasks = _csv(args.tasks) if args.tasks else None
     _check_names(parser, tasks or ())
     _writable_folder(parser, args.out, "--out")
-    report, failed = experiments.reproduce(args.out, quick=args.quick, steps=args.steps, workers=args.workers,
-                                           seed=args.seed, tasks=tasks)
+    report, failed = reproduce(args.out, quick=args.quick, steps=args.steps, workers=args.workers, seed=args.seed,
+                               tasks=tasks)
     print(f"report: {report}")
     for f in failed:
         print(f"failed: {f}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _quiet_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bars (they are drawn only when stderr is a "
+                   "terminal)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -216,11 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("task", help="a task of that domain (dirigid list)")
     p.add_argument("--controller", default="zero", help="a registered controller (dirigid list)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="controller option (repeatable)")
-    p.add_argument("--seed", type=_seed, default=0, help="episode seed (start pose, vertex noise)")
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="episode seed (start pose, vertex noise)")
     p.add_argument("--steps", type=int, default=None, help="control steps (default: the task's limit)")
     p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
     p.add_argument("--rrd", default=None, help="write a Rerun recording to this path")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _quiet_option(p)
     p.set_defaults(handler=_cmd_run, parser=p)
 
     p = sub.add_parser("compare", help="controllers x tasks x seeds episodes: a CSV, a table and plots")
@@ -233,12 +228,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
     p.add_argument("--record", action="store_true", help="also write a Rerun recording per episode")
     p.add_argument("--resume", action="store_true", help="keep OUT/results.csv and skip the episodes in it")
+    _quiet_option(p)
     p.set_defaults(handler=_cmd_compare, parser=p)
 
     p = sub.add_parser("bench", help="simulation speed of each task (zero controller)")
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids (default: all)")
     p.add_argument("--steps", type=int, default=100)
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--seed", type=int_at_least(0), default=0)
+    _quiet_option(p)
     p.set_defaults(handler=_cmd_bench, parser=p)
 
     p = sub.add_parser("reproduce", help="the paper's experiments into OUT/REPORT.md")
@@ -249,8 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "episodes (and in a --tasks comparison); the paper's controller experiments then run "
                    "shortened, as with --quick")
     p.add_argument("--workers", type=int, default=1, help="worker processes for the controller episodes")
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--seed", type=int_at_least(0), default=0)
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids to restrict the run to")
+    _quiet_option(p)
     p.set_defaults(handler=_cmd_reproduce, parser=p)
     return parser
 
@@ -263,7 +261,8 @@ def main(argv=None) -> int:
         args.parser.error("--steps must be at least 1")
     if getattr(args, "workers", 1) < 1:
         args.parser.error("--workers must be at least 1")
-    return args.handler(args, args.parser)
+    with progress.quiet(getattr(args, "quiet", False)):
+        return args.handler(args, args.parser)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,8 @@ from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 from scipy.spatial import distance as spatial_distance
 
-from dirigid_suite.spec import Bounds, GoalSpec, Obstacle
+from dirigid_suite.geometry import Obstacle
+from dirigid_suite.spec import Bounds, GoalSpec
 
 _FIELD_VERSION = "1"
 _MEMORY: dict[str, ShortestPathField] = {}

@@ -73,3 +73,13 @@ def grid_neighbour_edges(kind: str, count: tuple[int, ...]) -> np.ndarray:
     along_y = np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], axis=1)
     along_x = np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], axis=1)
     return np.concatenate([along_x, along_y])
+
+
+def control_error(before: dict, after: dict) -> float:
+    """Mean over weighted points of |actual - desired displacement| [m] (0 when nothing is asked)."""
+    w = before["desired_weight"]
+    mask = w > 0
+    if not mask.any():
+        return 0.0
+    actual = after["points"] - before["points"]
+    return float(np.linalg.norm(actual[mask] - before["desired_delta"][mask], axis=1).mean())

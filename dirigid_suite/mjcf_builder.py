@@ -3,7 +3,7 @@
 The static look and contact classes come from ``assets/mjcf/common/scene_base.xml`` and the gripper
 from ``assets/mjcf/grippers/floating_gripper.xml``; obstacles, grippers, the flex object and the
 grasp constraints are added from the spec.
-:func:`build_physics` compiles it.
+:func:`build_physics` compiles it into a :class:`~dirigid_suite.physics.SubstepPhysics`.
 
 Grippers are driven bodies, not mocap bodies: each has three slide joints and a ball joint whose
 position *and velocity* the gripper driver prescribes every substep, a large mass and gravity
@@ -23,10 +23,10 @@ import copy
 import xml.etree.ElementTree as ET
 
 import numpy as np
-from dm_control import mujoco as dm_mujoco
 
 from dirigid_suite import assets
 from dirigid_suite.materials import Material, material_for
+from dirigid_suite.physics import SubstepPhysics
 from dirigid_suite.spec import ObjectSpec, SceneSpec
 
 OBJECT_NAME = "object"
@@ -34,21 +34,6 @@ OBJECT_NAME = "object"
 
 def _fmt(values) -> str:
     return " ".join(f"{float(v):.10g}" for v in np.atleast_1d(values))
-
-
-def vertex_rest_positions(obj: ObjectSpec) -> np.ndarray:
-    """(P, 3) rest positions of the object's vertices in flex vertex order [m]."""
-    if obj.kind == "rope":
-        axis = np.asarray(obj.axis, dtype=float)
-        axis = axis / np.linalg.norm(axis)
-        s = np.linspace(-obj.size[0] / 2, obj.size[0] / 2, obj.count[0])
-        return np.asarray(obj.center) + s[:, None] * axis
-    nx, ny = obj.count
-    xs = np.linspace(-obj.size[0] / 2, obj.size[0] / 2, nx)
-    ys = np.linspace(-obj.size[1] / 2, obj.size[1] / 2, ny)
-    gx, gy = np.meshgrid(xs, ys, indexing="ij")  # MuJoCo's grid order: index = ix * ny + iy
-    flat = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1)
-    return np.asarray(obj.center) + flat
 
 
 def _rope_quat(axis) -> np.ndarray:
@@ -157,6 +142,6 @@ def build_mjcf(spec: SceneSpec) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def build_physics(spec: SceneSpec) -> dm_mujoco.Physics:
+def build_physics(spec: SceneSpec) -> SubstepPhysics:
     """The compiled scene of ``spec`` with floating grippers."""
-    return dm_mujoco.Physics.from_xml_string(build_mjcf(spec))
+    return SubstepPhysics.from_xml_string(build_mjcf(spec))

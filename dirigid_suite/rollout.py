@@ -4,24 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
+
+from dirigid_suite.metrics import control_error
 
 STEP_METRICS = (
     "stretch_ratio", "max_edge_strain", "task_error", "max_penetration", "min_gripper_obstacle_distance",
     "control_error", "solve_time_s", "model_evals",
 )
-
-
-def control_error(before: dict, after: dict) -> float:
-    """Mean over weighted points of |actual - desired displacement| [m] (0 when nothing is asked)."""
-    w = before["desired_weight"]
-    mask = w > 0
-    if not mask.any():
-        return 0.0
-    actual = after["points"] - before["points"]
-    return float(np.linalg.norm(actual[mask] - before["desired_delta"][mask], axis=1).mean())
 
 
 @dataclasses.dataclass
@@ -63,61 +55,48 @@ class EpisodeResult:
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-def run_episode(env, controller, steps: int | None = None, rrd_path: str | None = None,
-                on_step: Callable[[int], None] | None = None, seed: int | None = None,
-                observers: tuple[Callable[[dict, np.ndarray, dict, object], None], ...] = ()) -> EpisodeResult:
-    """One episode of ``controller`` on ``env`` (reset first), up to ``steps`` control steps.
+Observer = Callable[[dict, np.ndarray, dict, object], None]
+
+
+def run_episode(env, controller, steps: int | None = None, seed: int | None = None,
+                observers: Sequence[Observer] = ()) -> EpisodeResult:
+    """One episode of ``controller`` on ``env`` (reset first), up to ``steps`` control steps: the one
+    episode loop of the package (recording, model accuracy, timing, benchmarks and the CLI observe it).
 
     Args:
         env: a dirigid environment.
-        controller: a registered controller instance (``controllers.make(...)``).
+        controller: a controller instance (``controllers.make(...)``).
         steps: at most this many steps (default: the task's time limit). The episode also ends
             when the task terminates it (torn, unstable).
-        rrd_path: if given, every step is recorded to this Rerun file.
-        on_step: called with the number of steps done after each step (progress display).
         seed: recorded in the result only.
         observers: each called after every step as ``observer(before, action, after, info)`` with
             the observations before and after the step, the (6G,) action sent and the
-            controller's ``last_info``.
+            controller's ``last_info``: a :class:`~dirigid_suite.recording.Recorder`, a progress
+            bar, a model-error trace.
     """
     steps = env.task.time_limit_steps if steps is None else int(steps)
-    recorder = None
-    if rrd_path is not None:
-        from dirigid_suite.recording import Recorder  # optional: costs nothing when off
-
-        recorder = Recorder(rrd_path, env, controller, config=None if seed is None else {"seed": seed})
     history = {k: [] for k in STEP_METRICS}
     started = time.perf_counter()
-    try:
-        ts = env.reset()
-        controller.reset(env.task.scene)
-        if recorder is not None:
-            recorder.log_step(0, ts.observation, None, controller)
-        for k in range(steps):
-            obs = ts.observation
-            action = controller(obs)
-            ts = env.step(action)
-            info = controller.last_info
-            after = ts.observation
-            history["stretch_ratio"].append(float(after["stretch_ratio"]))
-            history["max_edge_strain"].append(float(after["max_edge_strain"]))
-            history["task_error"].append(float(after["task_error"]))
-            history["max_penetration"].append(float(after["max_penetration"]))
-            history["min_gripper_obstacle_distance"].append(float(np.min(after["gripper_obstacle_distance"])))
-            history["control_error"].append(control_error(obs, after))
-            history["solve_time_s"].append(float(info.solve_time_s))
-            history["model_evals"].append(float(info.model_evals))
-            for observer in observers:
-                observer(obs, action, after, info)
-            if recorder is not None:
-                recorder.log_step(k + 1, after, action, controller, before=obs)
-            if on_step is not None:
-                on_step(k + 1)
-            if ts.last():
-                break
-    finally:
-        if recorder is not None:
-            recorder.close()
+    ts = env.reset()
+    controller.reset(env.task.scene)
+    for _ in range(steps):
+        obs = ts.observation
+        action = controller(obs)
+        ts = env.step(action)
+        info = controller.last_info
+        after = ts.observation
+        history["stretch_ratio"].append(float(after["stretch_ratio"]))
+        history["max_edge_strain"].append(float(after["max_edge_strain"]))
+        history["task_error"].append(float(after["task_error"]))
+        history["max_penetration"].append(float(after["max_penetration"]))
+        history["min_gripper_obstacle_distance"].append(float(np.min(after["gripper_obstacle_distance"])))
+        history["control_error"].append(control_error(obs, after))
+        history["solve_time_s"].append(float(info.solve_time_s))
+        history["model_evals"].append(float(info.model_evals))
+        for observer in observers:
+            observer(obs, action, after, info)
+        if ts.last():
+            break
     last = ts.observation
     n = len(history["stretch_ratio"])
     success = env.task.success(env.physics)

@@ -1,6 +1,10 @@
 """Rope domain: wrapping a cylinder, matching a zig path, and the pull-turn model-accuracy task.
 
-Geometry follows the paper's scenarios (the authors' scene files, adapted to MuJoCo with z up).
+Geometry follows the paper's scenarios (the authors' scene files, adapted to MuJoCo with z up). Each
+task is one scene function, registered under its own name by :func:`~dirigid_suite.loading.scene`:
+``wrapping_cylinder()`` returns the :class:`SceneSpec` named ``"rope.wrapping_cylinder"`` and
+``SUITE["wrapping_cylinder"]`` builds its environment. Arm bases (``arm_layout``): see
+:mod:`dirigid_suite.arms.placement` for how they were chosen.
 """
 
 from __future__ import annotations
@@ -8,16 +12,19 @@ from __future__ import annotations
 import numpy as np
 from dm_control.utils import containers
 
-from dirigid_suite import scene_parts as parts
-from dirigid_suite.loading import task_factory
-from dirigid_suite.spec import Bounds, GoalSpec, ObjectSpec, Obstacle, SceneSpec, ScriptSegment
+from dirigid_suite import parts
+from dirigid_suite.geometry import Obstacle
+from dirigid_suite.loading import scene
+from dirigid_suite.spec import ArmLayout, Bounds, GoalSpec, ObjectSpec, SceneSpec, ScriptSegment
 
 SUITE = containers.TaggedTasks()
+SCENES: dict = {}  # task name -> scene function, filled by @scene
 
 GAMMA_S = 1.1  # the paper's stretching-detection ratio for rope
 
 
-def wrapping_cylinder_scene() -> SceneSpec:
+@scene(SUITE, SCENES, "control", "stretching")
+def wrapping_cylinder() -> SceneSpec:
     """A 0.58 m rope held at both ends wraps the side of a vertical cylinder (paper Fig. 7a)."""
     obj = ObjectSpec("rope", size=(0.58,), count=(30,), center=(0.06, 0.0, 1.0), axis=(1.0, 0.0, 0.0))
     cyl_center, cyl_r, cyl_h = (0.0, 0.1575, 1.05), 0.15, 0.7
@@ -27,7 +34,6 @@ def wrapping_cylinder_scene() -> SceneSpec:
         np.linspace(1.0 - cyl_h / 8, 1.0 + cyl_h / 8, 8),
     )
     return SceneSpec(
-        name="rope.wrapping_cylinder",
         object=obj,
         grippers=(parts.rope_end_gripper("left", obj, 0), parts.rope_end_gripper("right", obj, 1)),
         obstacles=(
@@ -40,6 +46,14 @@ def wrapping_cylinder_scene() -> SceneSpec:
         gamma_s=GAMMA_S,
         # The rope passes 2.5 mm from the cylinder: seeds move it less toward it (y) than along it.
         start_offset=(0.01, 0.002, 0.01),
+        # Grippers start at the rope ends (-0.23, 0, 1.0) and (0.35, 0, 1.0) and carry them around the
+        # cylinder (axis (0, 0.1575), r 0.15) to its sides; bases on pedestals beyond the table's -x
+        # and +x edges.
+        arm_layout=ArmLayout(
+            bases=(parts.arm_base((-0.8, 0.12, 0.7), 0.0), parts.arm_base((0.82, 0.12, 0.7), 180.0)),
+            hand_yaw=(180.0, 0.0),
+            workspace=(((-0.4, -0.08, 0.9), (-0.15, 0.32, 1.1)), ((0.15, -0.08, 0.9), (0.42, 0.32, 1.1))),
+        ),
     )
 
 
@@ -55,14 +69,14 @@ def zig_path_targets(center_xy=(0.7, 0.5), z: float = 0.71, spacing: float = 0.0
     return np.concatenate([low_tail, diagonal, high_tail])
 
 
-def matching_zig_path_scene() -> SceneSpec:
+@scene(SUITE, SCENES, "control", "task_performance")
+def matching_zig_path() -> SceneSpec:
     """A 0.78 m rope held at both ends is laid onto a Z path on the table between two boxes (Fig. 8)."""
     obj = ObjectSpec("rope", size=(0.78,), count=(40,), center=(0.7, 0.5, 0.8), axis=(0.0, 1.0, 0.0))
     targets = zig_path_targets()
     # Fixed correspondence: targets ordered along the path, matched to rope points in order.
     corr = tuple(int(round(k * (obj.count[0] - 1) / (len(targets) - 1))) for k in range(len(targets)))
     return SceneSpec(
-        name="rope.matching_zig_path",
         object=obj,
         grippers=(parts.rope_end_gripper("low", obj, 0), parts.rope_end_gripper("high", obj, 1)),
         obstacles=(
@@ -76,10 +90,20 @@ def matching_zig_path_scene() -> SceneSpec:
         bounds=Bounds((0.2, 0.0, 0.7), (1.2, 1.0, 1.1), 0.025),
         time_limit_steps=550,
         gamma_s=GAMMA_S,
+        # The rope ends start at (0.7, 0.11, 0.8) and (0.7, 0.89, 0.8) and are laid on the Z path's
+        # tails beside the boxes; bases on pedestals beyond the table's -y and +y edges.
+        arm_layout=ArmLayout(
+            bases=(parts.arm_base((0.6, -0.35, 0.7), 90.0), parts.arm_base((0.8, 1.35, 0.7), -90.0)),
+            hand_yaw=(90.0, -90.0),
+            # The path's tails run 1 cm from the boxes, inside the wrist's 6 cm radius: with the hand
+            # pointing down the wrist stays 7 cm off the boxes' faces (a tilted hand gets closer).
+            workspace=(((0.45, 0.05, 0.72), (0.75, 0.17, 0.86)), ((0.65, 0.83, 0.72), (0.95, 0.95, 0.86))),
+        ),
     )
 
 
-def pull_turn_scene() -> SceneSpec:
+@scene(SUITE, SCENES, "model_accuracy")
+def pull_turn() -> SceneSpec:
     """Model accuracy (Fig. 4): a rope on a table, pulled by one end, turned, and pulled back."""
     obj = ObjectSpec("rope", size=(0.78,), count=(40,), center=(0.0, 0.0, 0.7055), axis=(1.0, 0.0, 0.0))
     v = 0.002
@@ -89,7 +113,6 @@ def pull_turn_scene() -> SceneSpec:
         ScriptSegment(510, (-v, 0, 0, 0, 0, 0), "pull back"),
     )
     return SceneSpec(
-        name="rope.pull_turn",
         object=obj,
         grippers=(parts.rope_end_gripper("puller", obj, 1),),
         obstacles=(parts.table(0.7, (0.6, 0.0), (1.3, 0.6)),),
@@ -102,16 +125,10 @@ def pull_turn_scene() -> SceneSpec:
         time_limit_steps=1000,
         gamma_s=GAMMA_S,
         script=script,
+        # One gripper pulls the rope end 0.86 m along +x, turns 3 rad about z and pulls back 1.02 m.
+        # Joint 7 turns with the hand; the base faces -y so that it runs +0.7 -> +2.2 (pull) -> -0.8
+        # (turn) -> -2.1 rad (pull back), inside its +-3.05 rad range. (The script turns at 5 rad/s,
+        # above joint 7's published 3.1 rad/s: the arm follows the turn late, see
+        # tools/arm_tracking.py.)
+        arm_layout=ArmLayout(bases=(parts.arm_base((0.74, 0.5, 0.7), -90.0),)),
     )
-
-
-SCENES = {
-    "wrapping_cylinder": wrapping_cylinder_scene,
-    "matching_zig_path": matching_zig_path_scene,
-    "pull_turn": pull_turn_scene,
-}
-
-
-wrapping_cylinder = task_factory(SUITE, SCENES, "wrapping_cylinder", ("control", "stretching"))
-matching_zig_path = task_factory(SUITE, SCENES, "matching_zig_path", ("control", "task_performance"))
-pull_turn = task_factory(SUITE, SCENES, "pull_turn", ("model_accuracy",))

@@ -7,7 +7,8 @@ import functools
 
 import numpy as np
 
-from dirigid_suite.spec import Obstacle, SceneSpec
+from dirigid_suite.geometry import Obstacle
+from dirigid_suite.spec import SceneSpec
 from dirigid_suite.step_bound import MAX_ROTATION, ROTATION_WEIGHT, StepBound
 
 

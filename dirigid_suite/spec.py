@@ -1,10 +1,10 @@
 """Scenes as data: frozen descriptions from which every task is built.
 
 A task is fully described by a :class:`SceneSpec`: the deformable object, the grippers and what they
-grasp, the static obstacles, the goal and the bounds of the desired-motion grid. The registered tasks
-are instances of it; a user's own task is another instance passed to
-:func:`dirigid_suite.load_scene`. All lengths are metres, angles radians, poses in the world frame
-(z up), quaternions ``wxyz``.
+grasp, the static obstacles, the goal and the bounds of the desired-motion grid, and optionally where
+the arms of the arm mode stand (:class:`ArmLayout`). The registered tasks are instances of it; a
+user's own task is another instance passed to :func:`dirigid_suite.load_scene`. All lengths are
+metres, angles radians, poses in the world frame (z up), quaternions ``wxyz``.
 """
 
 from __future__ import annotations
@@ -14,59 +14,15 @@ from typing import Literal
 
 import numpy as np
 
+from dirigid_suite.geometry import Obstacle
 from dirigid_suite.materials import material_for
 from dirigid_suite.step_bound import MAX_ROTATION, ROTATION_WEIGHT, StepBound
-from dirigid_suite.transforms import quat_to_rot
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
-OBSTACLE_KINDS = ("halfspace", "box", "cylinder", "capsule", "sphere")
-# MJCF default classes of assets/mjcf/common/scene_base.xml (look and contact parameters).
-OBSTACLE_STYLES = ("obstacle", "table", "floor", "pole")
-
-
-@dataclasses.dataclass(frozen=True)
-class Obstacle:
-    """A static primitive obstacle.
-
-    ``size`` follows MuJoCo's geom convention:
-
-    - ``box``: half extents ``(hx, hy, hz)``;
-    - ``cylinder`` / ``capsule``: ``(radius, half_length)``, axis along the local z axis;
-    - ``sphere``: ``(radius,)``;
-    - ``halfspace``: ``()``; the solid is the side below the plane through ``pos`` whose outward
-      normal is the local z axis (a floor or an infinite table top).
-    """
-
-    name: str
-    kind: Literal["halfspace", "box", "cylinder", "capsule", "sphere"]
-    pos: Vec3
-    size: tuple[float, ...] = ()
-    quat: Quat = (1.0, 0.0, 0.0, 0.0)
-    style: str = "obstacle"
-
-    # ``style`` names an MJCF default class of assets/mjcf/common/obstacles.xml ("obstacle", "table",
-    # "floor", "pole"): it sets the look and the contact parameters, the spec sets the geometry.
-
-    def __post_init__(self) -> None:
-        if self.kind not in OBSTACLE_KINDS:
-            raise ValueError(f"obstacle {self.name!r}: kind {self.kind!r} is not one of {OBSTACLE_KINDS}")
-        expected = {"halfspace": 0, "box": 3, "cylinder": 2, "capsule": 2, "sphere": 1}[self.kind]
-        if len(self.size) != expected:
-            raise ValueError(
-                f"obstacle {self.name!r}: a {self.kind} needs {expected} size values, got {self.size!r}"
-            )
-        if any(s <= 0 for s in self.size):
-            raise ValueError(f"obstacle {self.name!r}: sizes must be positive, got {self.size!r}")
-        if self.style not in OBSTACLE_STYLES:
-            raise ValueError(f"obstacle {self.name!r}: style {self.style!r} is not one of {OBSTACLE_STYLES}")
-        if len(self.pos) != 3 or len(self.quat) != 4:
-            raise ValueError(f"obstacle {self.name!r}: pos needs 3 values and quat 4 (wxyz)")
-
-    def rotation(self) -> np.ndarray:
-        """(3, 3) rotation matrix of the obstacle frame in the world frame."""
-        return quat_to_rot(self.quat)
+#: ``SceneSpec.name`` when none is given.
+DEFAULT_SCENE_NAME = "scene"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,6 +65,21 @@ def material_timestep(obj: ObjectSpec) -> float:
     return material_for(obj.kind, obj.material).timestep
 
 
+def vertex_rest_positions(obj: ObjectSpec) -> np.ndarray:
+    """(P, 3) rest positions of the object's vertices in flex vertex order [m]."""
+    if obj.kind == "rope":
+        axis = np.asarray(obj.axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        s = np.linspace(-obj.size[0] / 2, obj.size[0] / 2, obj.count[0])
+        return np.asarray(obj.center) + s[:, None] * axis
+    nx, ny = obj.count
+    xs = np.linspace(-obj.size[0] / 2, obj.size[0] / 2, nx)
+    ys = np.linspace(-obj.size[1] / 2, obj.size[1] / 2, ny)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")  # MuJoCo's grid order: index = ix * ny + iy
+    flat = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1)
+    return np.asarray(obj.center) + flat
+
+
 @dataclasses.dataclass(frozen=True)
 class GripperSpec:
     """One gripper: its initial pose and the object vertices it holds.
@@ -125,6 +96,64 @@ class GripperSpec:
     def __post_init__(self) -> None:
         if not self.grasped:
             raise ValueError(f"gripper {self.name!r} grasps no vertex")
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmBase:
+    """Pose of one arm's base in the world frame: ``pos`` (3,) in m, ``quat`` (4,) wxyz (x axis: where
+    the arm reaches)."""
+
+    pos: Vec3
+    quat: Quat = (1.0, 0.0, 0.0, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmLayout:
+    """Where the arms of one scene stand in the arm mode (``gripper="iiwa"``).
+
+    Attributes:
+        bases: per gripper, the pose of its arm's base.
+        hand_yaw: per gripper, the hand's turn about its approach axis relative to the gripper frame
+            [deg] (0: the fingers close along the gripper's y axis). Chosen so that joint 7 starts
+            near the middle of its range; ``None``: 0 for every hand.
+        workspace: per gripper, ``(low, high)`` corners [m] of the box of gripper origins the bases
+            were chosen to reach with the start orientation; ``None`` for scripted scenes, whose path
+            is the workspace.
+        reachable_steps: for a scripted scene, how many steps of the script the arms can follow
+            without the hand entering an obstacle (``None``: all of it).
+        start_poses: per gripper, the start pose ``(pos, quat)`` the bases were chosen for. Left
+            ``None``, the :class:`SceneSpec` it is given to fills in its own grippers' poses; a copy of
+            the scene with grippers that start elsewhere then no longer fits it
+            (:meth:`fits`), and the arm mode places the arms by its default rule instead.
+    """
+
+    bases: tuple[ArmBase, ...]
+    hand_yaw: tuple[float, ...] | None = None
+    workspace: tuple[tuple[Vec3, Vec3], ...] | None = None
+    reachable_steps: int | None = None
+    start_poses: tuple[tuple[Vec3, Quat], ...] | None = None
+
+    def fits(self, grippers: tuple[GripperSpec, ...]) -> bool:
+        """Whether the layout was made for ``grippers``' start poses (any, if none are recorded)."""
+        if self.start_poses is None:
+            return len(self.bases) == len(grippers)
+        return len(self.start_poses) == len(grippers) and all(
+            np.array_equal(pos, g.pos) and np.array_equal(quat, g.quat)
+            for (pos, quat), g in zip(self.start_poses, grippers, strict=True)
+        )
+
+    def check(self) -> None:
+        """``ValueError`` unless every per-gripper field has one entry per base."""
+        g = len(self.bases)
+        for name in ("hand_yaw", "workspace", "start_poses"):
+            value = getattr(self, name)
+            if value is not None and len(value) != g:
+                raise ValueError(f"arm layout: {len(value)} {name} entries for {g} arm bases")
+
+
+def start_poses(grippers: tuple[GripperSpec, ...]) -> tuple[tuple[Vec3, Quat], ...]:
+    """Per gripper, its start pose ``(pos, quat)`` as tuples of floats [m, wxyz]."""
+    return tuple((tuple(float(v) for v in g.pos), tuple(float(v) for v in g.quat)) for g in grippers)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -196,10 +225,15 @@ class SceneSpec:
     (:class:`dirigid_suite.step_bound.StepBound`); ``script``: scripted command for the
     model-accuracy tasks; ``start_offset``: half-widths [m] of the uniform random translation of the
     grippers (and with them the object) at reset, per world axis: what makes seeds differ, since
-    settling removes small vertex noise.
+    settling removes small vertex noise; ``arm_layout``: where the arms stand in the arm mode
+    (``None``: the default placement of :func:`dirigid_suite.arms.placement.default_layout`), bound to
+    the grippers' start poses here (:attr:`ArmLayout.start_poses`). ``name`` is keyword-only: a
+    registered scene gets ``"<domain>.<function name>"`` from
+    :func:`dirigid_suite.loading.scene`.
     """
 
-    name: str
+    # Keyword-only, so that it may default while the fields after it do not.
+    name: str = dataclasses.field(default=DEFAULT_SCENE_NAME, kw_only=True)
     object: ObjectSpec
     grippers: tuple[GripperSpec, ...]
     obstacles: tuple[Obstacle, ...]
@@ -213,6 +247,7 @@ class SceneSpec:
     rotation_weight: float = ROTATION_WEIGHT
     max_rotation: float = MAX_ROTATION
     start_offset: Vec3 = (0.01, 0.01, 0.0)
+    arm_layout: ArmLayout | None = None
 
     def __post_init__(self) -> None:
         if not 1 <= len(self.grippers) <= 2:
@@ -240,6 +275,20 @@ class SceneSpec:
         StepBound(self.d_max, self.rotation_weight, self.max_rotation)  # raises on a bad bound
         if len(self.start_offset) != 3 or any(not (np.isfinite(o) and o >= 0) for o in self.start_offset):
             raise ValueError(f"start_offset needs three half-widths >= 0 [m], got {self.start_offset!r}")
+        self._bind_arm_layout()
+
+    def _bind_arm_layout(self) -> None:
+        """Record the grippers' start poses in a layout given without them (see :class:`ArmLayout`);
+        a layout that already records poses is kept as it is, fitting or not."""
+        layout = self.arm_layout
+        if layout is None:
+            return
+        layout.check()
+        if layout.start_poses is None:
+            if len(layout.bases) != len(self.grippers):
+                raise ValueError(f"{self.name}: {len(layout.bases)} arm bases for {len(self.grippers)} grippers")
+            object.__setattr__(self, "arm_layout",
+                               dataclasses.replace(layout, start_poses=start_poses(self.grippers)))
 
     def replace(self, **changes) -> SceneSpec:
         return dataclasses.replace(self, **changes)

@@ -2,6 +2,9 @@
 
 Variants (gripper mode, time limit, step bound, noise) are constructor arguments, as in
 ``dm_control/suite/cartpole.py``; the scene itself is data (:class:`~dirigid_suite.spec.SceneSpec`).
+The environment is ``dm_control.rl.control.Environment``: its ``step`` runs :meth:`DeformableTask.before_step`
+(validation, the gripper command), ``physics.step`` (the substeps, driven by the gripper driver
+through :class:`~dirigid_suite.physics.SubstepPhysics`) and :meth:`DeformableTask.after_step`.
 """
 
 from __future__ import annotations
@@ -20,20 +23,13 @@ from dirigid_suite import metrics
 from dirigid_suite.desired_motion import DesiredMotionGoal
 from dirigid_suite.grippers import FloatingGrippers
 from dirigid_suite.materials import material_for
-from dirigid_suite.mjcf_builder import OBJECT_NAME, vertex_rest_positions
+from dirigid_suite.mjcf_builder import OBJECT_NAME
+from dirigid_suite.physics import SubstepPhysics, divergence_count
 from dirigid_suite.scene import Scene
-from dirigid_suite.spec import SceneSpec
+from dirigid_suite.spec import SceneSpec, vertex_rest_positions
 
 GRIPPER_MODES = ("floating", "iiwa")
 _FAR = 1.0  # [m] gripper-obstacle distances are reported up to this value
-# MuJoCo resets mjData after any of these; each ends the episode as unstable.
-_DIVERGENCE_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS,
-)
-
-
-def _divergence_count(data) -> int:
-    return int(sum(data.warning[w].number for w in _DIVERGENCE_WARNINGS))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,7 +73,7 @@ class DeformableTask(base.Task):
     ``gripper_obstacle_point`` (G, 3) the gripper's point nearest to that obstacle [m],
     ``unstable`` () bool (the simulation diverged and the episode was ended).
 
-    Arm mode (``gripper="iiwa"``, :mod:`dirigid_suite.arms.scene`): the gripper pose is measured at
+    Arm mode (``gripper="iiwa"``, :mod:`dirigid_suite.arms.physics`): the gripper pose is measured at
     each hand's grasp site, and ``gripper_obstacle_*`` are computed over the hand's geoms (palm and
     fingers). Added keys, per arm ``g`` and moving link ``k`` (L = 8: link1 .. link7, then the hand;
     names in ``task.grippers.link_names``): ``joint_positions`` (G, 7) [rad], ``tracking_error`` (G,)
@@ -122,16 +118,20 @@ class DeformableTask(base.Task):
 
     # -- set-up ---------------------------------------------------------------------------------
 
-    def bind(self, physics) -> None:
-        """Resolve names to ids and build the static :class:`Scene` (once per compiled model)."""
+    def bind(self, physics: SubstepPhysics) -> None:
+        """Resolve names to ids, build the static :class:`Scene` and install the gripper driver as
+        the physics' substep hook (once per compiled model, before the first episode)."""
+        if not isinstance(physics, SubstepPhysics):
+            raise TypeError(f"the task needs a SubstepPhysics (dirigid_suite.physics), got {type(physics).__name__}")
         m = physics.model.ptr
         g_count = len(self.spec.grippers)
         if self.config.gripper == "floating":
             self.grippers = FloatingGrippers(m, g_count, self.spec.control_dt)
         else:
-            from dirigid_suite.arms.scene import ArmGrippers  # loaded on demand
+            from dirigid_suite.arms.physics import ArmGrippers  # loaded on demand
 
             self.grippers = ArmGrippers(m, self.spec)
+        physics.substep_hook = self.grippers.substep
         vert_bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{OBJECT_NAME}_{i}")
                        for i in range(self.spec.object.num_points)]
         self._vertex_dofs = np.concatenate(
@@ -219,7 +219,7 @@ class DeformableTask(base.Task):
         # object falls into its static equilibrium in a few oscillations, without the creeping
         # that heavy damping of light vertices gives.
         n_settle = int(round(self.material.settle_time / self.material.timestep))
-        warn0 = _divergence_count(d)
+        warn0 = divergence_count(d)
         ke_prev = 0.0
         for _ in range(n_settle):
             self.grippers.hold(d)
@@ -230,7 +230,7 @@ class DeformableTask(base.Task):
                 d.qvel[:] = 0.0
                 ke = 0.0
             ke_prev = ke
-        if _divergence_count(d) != warn0:
+        if divergence_count(d) != warn0:
             raise RuntimeError(f"{self.spec.name}: the object did not settle (simulation diverged)")
         d.qvel[:] = 0.0
         self.grippers.hold(d)
@@ -270,19 +270,17 @@ class DeformableTask(base.Task):
             raise ValueError(f"action of shape ({size},) must be finite, got {a}")
         return self.scene.step_bound.clip(a)
 
-    def step_physics(self, physics, action: np.ndarray) -> None:
-        """Execute one control step of the validated ``action``, detecting divergence."""
-        m, d = physics.model.ptr, physics.data.ptr
-        self.grippers.begin_step(d, action)
-        warn0 = _divergence_count(d)
-        n = self.substeps
-        for k in range(n):
-            self.grippers.substep(d, k, n)
-            mujoco.mj_step(m, d)
-            # MuJoCo resets the data on a bad acceleration: catch it, never continue silently.
-            if _divergence_count(d) != warn0 or not np.isfinite(d.qacc).all():
-                self.unstable = True
-                break
+    def before_step(self, action, physics) -> None:
+        """Validate ``action`` (``ValueError``, nothing changed, if malformed), clip it to the step
+        set and start the grippers' motion; ``physics.step`` then runs the substeps."""
+        self.grippers.begin_step(physics.data.ptr, self.validate_action(action))
+
+    def after_step(self, physics) -> None:
+        """End the control step: grippers at their commanded pose, strains and the tear window
+        updated, divergence recorded (``unstable``)."""
+        d = physics.data.ptr
+        if physics.diverged:
+            self.unstable = True
         self.grippers.end_step(d)
         self._strain = self._edge_strain(d)
         self._strain_history.append(float(self._strain.max()))
@@ -290,8 +288,15 @@ class DeformableTask(base.Task):
         self._warn_if_out_of_bounds(d)
         # Not mj_forward (it costs as much as a physics step): kinematics alone brings the gripper
         # geoms up to date for distance queries; points are read from qpos.
-        mujoco.mj_kinematics(m, d)
+        mujoco.mj_kinematics(physics.model.ptr, d)
         self._last = {}
+
+    def step_physics(self, physics: SubstepPhysics, action: np.ndarray) -> None:
+        """One whole control step of the already validated (6G,) ``action``: what the environment's
+        ``step`` runs between validation and the observation (also the start motion of a reset)."""
+        self.grippers.begin_step(physics.data.ptr, action)
+        physics.step(self.substeps)
+        self.after_step(physics)
 
     # -- observation ----------------------------------------------------------------------------
 

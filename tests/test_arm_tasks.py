@@ -20,7 +20,8 @@ import pytest
 import controllers
 import dirigid_suite
 from dirigid_suite import rope
-from dirigid_suite.arms import scene as arm_scene
+from dirigid_suite.arms import frames
+from dirigid_suite.arms import physics as arm_scene
 
 TASK_IDS = [f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS]
 PULL_TURN = [("rope", "pull_turn"), ("cloth", "pull_turn")]
@@ -101,6 +102,7 @@ def test_layout_reaches_the_workspace(task_id):
     obstacles (the hand too along a scripted path; in the control tasks the controllers keep it off)."""
     env = _env(*task_id)
     model, grippers = env.physics.model.ptr, env.task.grippers
+    assert grippers.layout is env.task.spec.arm_layout  # the registered scene's own bases
     data = mujoco.MjData(model)
     for unit in grippers.units:
         arm_scene.set_hand(model, data, unit, arm_scene.HAND_CLOSURE)
@@ -110,10 +112,10 @@ def test_layout_reaches_the_workspace(task_id):
         q = grippers.q0.copy()
         for p, r in zip(pos, rot, strict=True):
             grippers.tracker.q_ref[:] = q if scripted else grippers.q0
-            targets = list(arm_scene._site_targets(grippers._pos0, grippers._rot0, grippers.standoff,
-                                                   grippers.hand_offset))
-            sp, sr = arm_scene._site_targets(p[None], r[None], grippers.standoff[g:g + 1],
-                                             grippers.hand_offset[g:g + 1])
+            targets = list(frames.site_targets(grippers._pos0, grippers._rot0, grippers.standoff,
+                                               grippers.hand_offset))
+            sp, sr = frames.site_targets(p[None], r[None], grippers.standoff[g:g + 1],
+                                         grippers.hand_offset[g:g + 1])
             targets[0][g], targets[1][g] = sp[0], sr[0]
             q, err = grippers.tracker.solve(data, *targets, max_iterations=200)
             assert err < 1e-5, f"gripper {g} cannot reach {p} (pose error {err:.2g})"
@@ -156,9 +158,9 @@ def test_hands_hold_the_object_at_the_grasp_site(task_id):
 
 
 def test_a_users_scene_gets_a_default_layout():
-    spec = dirigid_suite.rope.pull_turn_scene().replace(name="my.rope")
-    assert spec.name not in arm_scene.LAYOUTS
+    spec = dirigid_suite.rope.pull_turn().replace(name="my.rope", arm_layout=None)
     env = dirigid_suite.load_scene(spec, gripper="iiwa", random=0)
+    assert env.task.grippers.layout == arm_scene.default_layout(spec)
     ts = env.reset()
     assert np.all(ts.observation["tracking_error"] < 1e-3)
     ts = env.step(np.array([0.002, 0, 0, 0, 0, 0]))
@@ -194,7 +196,7 @@ def test_link_command_jacobian_matches_the_inverse_kinematics():
     """``link_command_jacobian`` against finite differences of the tracker's own IK solution, and
     the rigid-body map for the hand."""
     # At the registered start pose (no random start offset), where the arm rests at its reference.
-    env = dirigid_suite.load_scene(rope.pull_turn_scene().replace(start_offset=(0.0, 0.0, 0.0)), gripper="iiwa",
+    env = dirigid_suite.load_scene(rope.pull_turn().replace(start_offset=(0.0, 0.0, 0.0)), gripper="iiwa",
                                    random=0)
     env.reset()
     m, d = env.physics.model.ptr, env.physics.data.ptr
@@ -210,7 +212,7 @@ def test_link_command_jacobian_matches_the_inverse_kinematics():
         dq[j] = eps
         pos = pos0 + dq[:3]
         rot = arm_scene.quat_to_rot(arm_scene.apply_rotation(quat0[0], dq[3:]))[None]
-        site_pos, site_rot = arm_scene._site_targets(pos, rot, grippers.standoff, grippers.hand_offset)
+        site_pos, site_rot = frames.site_targets(pos, rot, grippers.standoff, grippers.hand_offset)
         grippers.tracker.reset(d)
         q, _ = grippers.tracker.solve(d, site_pos, site_rot, max_iterations=5)
         scratch.qpos[:] = d.qpos

@@ -9,36 +9,17 @@ itself is exact from the first step, see test_ik_reference_reaches_a_step_from_r
 
 from __future__ import annotations
 
-import importlib
 import pathlib
-import sys
-import types
 
 import mujoco
 import numpy as np
 import pytest
 
+from dirigid_suite import arms
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def _import_arms():
-    """``dirigid_suite.arms``; it does not need the rest of the suite, so load it on its own if needed."""
-    try:
-        return importlib.import_module("dirigid_suite.arms")
-    except ImportError:
-        saved = sys.modules.pop("dirigid_suite", None)
-        stub = types.ModuleType("dirigid_suite")
-        stub.__path__ = [str(ROOT / "dirigid_suite")]
-        sys.modules["dirigid_suite"] = stub
-        try:
-            return importlib.import_module("dirigid_suite.arms")
-        finally:
-            del sys.modules["dirigid_suite"]
-            if saved is not None:
-                sys.modules["dirigid_suite"] = saved
-
-
-arms = _import_arms()
 
 IIWA_XML = arms.robot_asset(*arms.IIWA_XML)
 HAND_XML = arms.robot_asset(*arms.HAND_XML)

@@ -3,12 +3,23 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
+import json
+import pathlib
+import subprocess
 import sys
 
 import pytest
 
-from dirigid_suite import experiments
 from dirigid_suite.cli import main
+from dirigid_suite.experiments import compare as comparison
+from dirigid_suite.experiments import progress
+from dirigid_suite.experiments import reproduce as reproduction
+from dirigid_suite.experiments.compare import compare, read_results
+from dirigid_suite.experiments.report import PAPER_PARTS
+from dirigid_suite.recording import read_recording
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_list(capsys):
@@ -19,9 +30,6 @@ def test_list(capsys):
 
 
 def test_run_prints_metrics_and_writes_a_recording(tmp_path, capsys):
-    pytest.importorskip("rerun")
-    from dirigid_suite.recording import read_recording
-
     rrd = tmp_path / "run.rrd"
     assert main(["run", "rope", "pull_turn", "--controller", "scripted", "--steps", "3", "--quiet",
                  "--rrd", str(rrd)]) == 0
@@ -73,28 +81,29 @@ def test_compare_writes_one_row_per_episode_and_plots(tmp_path, capsys):
     assert len(list((out / "rrd").glob("*.rrd"))) == 8  # --record: one recording per episode
 
 
-def test_an_interrupted_compare_keeps_what_finished_and_resumes(tmp_path):
+def test_an_interrupted_compare_keeps_what_finished_and_resumes(tmp_path, monkeypatch):
     out = tmp_path / "cmp"
-    seen = []
+    run_one, started = comparison.run_one, []
 
-    def interrupt_after_first(message):
-        seen.append(message)
-        raise KeyboardInterrupt
+    def interrupt_the_second(ep):
+        started.append(ep)
+        if len(started) == 2:
+            raise KeyboardInterrupt
+        return run_one(ep)
 
+    monkeypatch.setattr(comparison, "run_one", interrupt_the_second)
     with pytest.raises(KeyboardInterrupt):
-        experiments.compare(["zero"], ["rope.pull_turn"], [0, 1, 2], steps=2, out=out, log=interrupt_after_first)
-    rows = experiments.read_results(out / "results.csv")
-    assert len(rows) == 1 and len(seen) == 1
-    rows = experiments.compare(["zero"], ["rope.pull_turn"], [0, 1, 2], steps=2, out=out, resume=True,
-                               log=lambda m: None)
+        compare(["zero"], ["rope.pull_turn"], [0, 1, 2], steps=2, out=out)
+    assert len(read_results(out / "results.csv")) == 1
+    monkeypatch.setattr(comparison, "run_one", run_one)
+    rows = compare(["zero"], ["rope.pull_turn"], [0, 1, 2], steps=2, out=out, resume=True)
     assert [int(r["seed"]) for r in rows] == [0, 1, 2]
-    assert len(experiments.read_results(out / "results.csv")) == 3
+    assert len(read_results(out / "results.csv")) == 3
 
 
 def test_a_failing_episode_is_a_row_with_its_error(tmp_path):
     # The scripted controller refuses tasks without a script.
-    rows = experiments.compare(["scripted"], ["rope.wrapping_cylinder"], [0], steps=2, out=tmp_path,
-                               log=lambda m: None)
+    rows = compare(["scripted"], ["rope.wrapping_cylinder"], [0], steps=2, out=tmp_path)
     assert len(rows) == 1 and "no script" in rows[0]["error"]
 
 
@@ -115,13 +124,12 @@ def test_reproduce_writes_a_report_beside_the_paper(tmp_path, capsys):
     # With --tasks the controller part is a plain comparison, set beside Table I (5.5 / 34.2 ms).
     assert "Table I" in report and "| `rope.wrapping_cylinder` | benchmark | 3 |" in report
     assert "| 5.5 |" in report and "| 34.2 |" in report
-    rows = experiments.read_results(out / "compare" / "results.csv")
+    rows = read_results(out / "compare" / "results.csv")
     assert {r["task"] for r in rows} == {"rope.wrapping_cylinder"}
     assert "Skipped" in report and "cloth.pull_turn" in report  # the tasks left out are named
 
 
 def test_reproduce_runs_the_paper_experiment_functions(tmp_path, monkeypatch):
-    paper = pytest.importorskip("dirigid_suite.paper_experiments")
     calls = []
 
     def fake(name):
@@ -130,29 +138,43 @@ def test_reproduce_runs_the_paper_experiment_functions(tmp_path, monkeypatch):
             return {"experiment": name}
         return run
 
-    for _, name, table in experiments.PAPER_PARTS:
-        monkeypatch.setattr(paper, name, fake(name))
-        monkeypatch.setattr(paper, table, lambda data: f"table of {data['experiment']}")
-    monkeypatch.setitem(sys.modules, "dirigid_suite.model_error", None)  # not the point here
-    report, failed = experiments.reproduce(tmp_path, quick=True, seed=3, log=lambda m: None)
+    parts = tuple(dataclasses.replace(part, run=fake(part.name), table=lambda d: f"table of {d['experiment']}")
+                  for part in PAPER_PARTS)
+    monkeypatch.setattr(reproduction, "PAPER_PARTS", parts)
+    monkeypatch.setattr(reproduction, "model_accuracy_section", lambda *args: [])  # not the point here
+    report, failed = reproduction.reproduce(tmp_path, quick=True, seed=3)
     text = report.read_text()
     assert not failed
     assert [c[0] for c in calls] == ["hold_taut_experiment", "stretching", "task_performance", "bench_controllers"]
     assert all(quick and seed == 3 for _, quick, seed in calls)
-    for _, name, _ in experiments.PAPER_PARTS:
-        assert f"table of {name}" in text
+    for part in PAPER_PARTS:
+        assert f"table of {part.name}" in text and f"`{part.name}/{part.json}`" in text
     assert "34-236 ms" in text and "Fig. 7" in text
 
 
+def test_a_failing_part_is_reported_and_the_others_still_run(tmp_path, monkeypatch):
+    def broken(out_dir, quick=False, seed=0):
+        raise RuntimeError("no solver")
+
+    def held(out_dir, quick=False, seed=0):
+        return {}
+
+    parts = (dataclasses.replace(PAPER_PARTS[1], run=broken),
+             dataclasses.replace(PAPER_PARTS[0], run=held, table=lambda data: "held table"))
+    monkeypatch.setattr(reproduction, "PAPER_PARTS", parts)
+    monkeypatch.setattr(reproduction, "model_accuracy_section", lambda *args: [])
+    report, failed = reproduction.reproduce(tmp_path, quick=True)
+    assert failed == ["Stretching avoidance (paper Fig. 7) failed: RuntimeError: no solver"]
+    assert "held table" in report.read_text() and "## Failed" in report.read_text()
+
+
 def test_reproduce_says_what_it_skipped(tmp_path, monkeypatch):
-    monkeypatch.setitem(sys.modules, "dirigid_suite.model_error", None)  # import fails
-    monkeypatch.setitem(sys.modules, "dirigid_suite.paper_experiments", None)
-    monkeypatch.setattr(experiments, "REPRODUCE_CONTROLLERS", ("benchmark", "not_registered"))
-    report, failed = experiments.reproduce(tmp_path, quick=True, log=lambda m: None)
+    monkeypatch.setattr(reproduction, "REPRODUCE_CONTROLLERS", ("benchmark", "not_registered"))
+    report, failed = reproduction.reproduce(tmp_path, quick=True, tasks=["rope.wrapping_cylinder"])
     text = report.read_text()
     assert not failed
-    assert "`dirigid_suite.model_error` is not available" in text
     assert "Controller comparison (Tables I, II; Fig. 7-9): needs" in text
+    assert "Tasks left out (`--tasks`)" in text and "rope.pull_turn" in text
 
 
 def test_resume_reruns_episodes_of_another_kind(tmp_path):
@@ -164,3 +186,32 @@ def test_resume_reruns_episodes_of_another_kind(tmp_path):
     with open(out / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert sorted(float(r["steps"]) for r in rows) == [2.0, 3.0]
+
+
+def test_progress_is_off_without_a_terminal_and_still_counts_steps():
+    assert not progress.shown()  # pytest captures stderr: no terminal
+    with progress.quiet(False), progress.steps(3, "steps") as bar:
+        for _ in range(3):
+            bar(None, None, None, None)
+    assert bar.done == 3
+    assert list(progress.each(["a", "b"], "items")) == ["a", "b"]
+
+
+TOOLS = sorted(p.name for p in (ROOT / "tools").glob("*.py"))
+
+
+@pytest.mark.parametrize("script", TOOLS)
+def test_every_tools_script_parses_its_command_line(script):
+    run = subprocess.run([sys.executable, str(ROOT / "tools" / script), "--help"], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0 and "usage:" in run.stdout, run.stderr
+
+
+def test_the_model_accuracy_script_writes_its_json_and_figure(tmp_path):
+    run = subprocess.run([sys.executable, str(ROOT / "tools" / "model_accuracy.py"), "--out", str(tmp_path),
+                          "--steps", "3", "--objects", "rope"], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    data = json.loads((tmp_path / "model_accuracy.json").read_text())
+    assert data["objects"]["rope"]["phases"]["pull"]["steps"] == 3
+    assert (tmp_path / "model_accuracy_rope.png").read_bytes()[:4] == b"\x89PNG"
+    assert "rope    pull" in run.stdout and "steps" not in run.stderr  # no progress bar drawn into a pipe

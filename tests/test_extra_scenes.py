@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import dirigid_suite
-from dirigid_suite.extra_scenes import EXTRA_SCENES
+from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
+from dirigid_suite.experiments.stretching_study import Episode, reversals, run
 from dirigid_suite.step_bound import StepBound
-from dirigid_suite.stretching_study import Episode, reversals, run
 
 
 @pytest.mark.parametrize("name", sorted(EXTRA_SCENES))

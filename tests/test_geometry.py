@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dirigid_suite.geometry import ObstacleDistances, ObstacleSet, segment_entry, signed_distance
-from dirigid_suite.geometry_group import world_box
-from dirigid_suite.spec import Obstacle
+from dirigid_suite.geometry import Obstacle, ObstacleDistances, ObstacleSet, segment_entry, signed_distance
+from dirigid_suite.geometry._groups import world_box
 
 KINDS = ("halfspace", "box", "cylinder", "capsule", "sphere")
 INFLATIONS = (0.0, 0.03)

@@ -1,4 +1,4 @@
-"""Short episodes of :mod:`dirigid_suite.model_error` (the Fig. 4/5 measurement)."""
+"""Short episodes of :mod:`dirigid_suite.experiments.model_error` (the Fig. 4/5 measurement)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ import pytest
 
 import controllers
 import dirigid_suite
+from controllers import ControllerInfo
 from dirigid_suite import rope
-from dirigid_suite.model_error import model_errors, paper_models, predict_all, rms
+from dirigid_suite.experiments.model_error import model_errors, paper_models, predict_all, rms
 
 STEPS = 20
 
@@ -20,30 +21,44 @@ def _env(domain: str):
     return dirigid_suite.load(domain, "pull_turn", task_kwargs={"random": 0})
 
 
-class RecordingController:
-    """Wraps a controller and keeps every observation it was given (the states before each step)."""
+class Wrapper:
+    """``inner`` as it is: its phase, its info, its commands (subclasses change one thing)."""
 
     def __init__(self, inner):
         self.inner = inner
-        self.seen: list[dict] = []
 
     @property
     def phase(self) -> str:
         return self.inner.phase
 
+    @property
+    def last_info(self) -> ControllerInfo:
+        return self.inner.last_info
+
     def reset(self, scene) -> None:
         self.inner.reset(scene)
-        self.seen = []
+
+    def __call__(self, observation: dict) -> np.ndarray:
+        return self.inner(observation)
+
+
+class RecordingController(Wrapper):
+    """Keeps every observation the controller was given (the states before each step)."""
+
+    def reset(self, scene) -> None:
+        super().reset(scene)
+        self.seen: list[dict] = []
 
     def __call__(self, observation: dict) -> np.ndarray:
         self.seen.append({k: np.array(v, copy=True) for k, v in observation.items()})
-        return self.inner(observation)
+        return super().__call__(observation)
 
 
 class ZeroWithPhase:
     """Sends no motion; labels every step ``"still"``."""
 
     phase = "still"
+    last_info = ControllerInfo()
 
     def reset(self, scene) -> None:
         self.size = scene.action_size
@@ -52,24 +67,18 @@ class ZeroWithPhase:
         return np.zeros(self.size)
 
 
-class SkipAhead:
+class SkipAhead(Wrapper):
     """A scripted controller whose script starts ``offset`` steps in (the object does not move
     during the skipped steps: the test only needs the labels)."""
 
     def __init__(self, inner, offset: int):
-        self.inner, self.offset = inner, offset
-
-    @property
-    def phase(self) -> str:
-        return self.inner.phase
+        super().__init__(inner)
+        self.offset = offset
 
     def reset(self, scene) -> None:
-        self.inner.reset(scene)
+        super().reset(scene)
         for _ in range(self.offset):
             self.inner({})
-
-    def __call__(self, observation: dict) -> np.ndarray:
-        return self.inner(observation)
 
 
 def test_rms_is_root_mean_square_of_point_norms():
@@ -110,7 +119,7 @@ def test_simulated_displacement_is_the_difference_of_point_observations():
 
 def test_commands_are_the_executed_clipped_ones():
     # A rotation bound below the script's turn (0.05 rad per step), so that the turn is clipped.
-    env = dirigid_suite.load_scene(rope.pull_turn_scene().replace(max_rotation=0.02), random=0)
+    env = dirigid_suite.load_scene(rope.pull_turn().replace(max_rotation=0.02), random=0)
     scene = env.task.scene
     # Two steps of pull, then into the turn, whose 0.05 rad per step exceeds the bound and is clipped.
     ctrl = SkipAhead(controllers.make("scripted"), scene.script[0].steps - 2)

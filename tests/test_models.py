@@ -483,8 +483,7 @@ BOX_FACE_X = 0.3 - 0.1 - RADIUS  # the box's -x face, inflated
 
 def obstacle_set():
     # Imported here so that only the obstacle tests depend on the task suite.
-    from dirigid_suite.geometry import ObstacleSet
-    from dirigid_suite.spec import Obstacle
+    from dirigid_suite.geometry import Obstacle, ObstacleSet
 
     c, s = np.cos(np.pi / 12), np.sin(np.pi / 12)  # the cylinder leans 30 degrees about x
     obstacles = [

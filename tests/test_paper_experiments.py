@@ -5,9 +5,18 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
-from dirigid_suite import paper_experiments as pe
+import dirigid_suite
+from dirigid_suite.experiments import figures
+from dirigid_suite.experiments.io import write_json
+from dirigid_suite.experiments.paper_common import CONTROL_TASKS, PAPER_QUICK_STEPS
+from dirigid_suite.experiments.paper_numbers import TABLE_I_NOTE
+from dirigid_suite.experiments.stretching import AUTHORS_D_MAX, STRETCH_VARIANTS, stretching
+from dirigid_suite.experiments.task_performance import CAMERAS, render_scatter, task_performance
+from dirigid_suite.experiments.timing import BENCH_CONTROLLERS, bench_controllers
+from dirigid_suite.json_values import jsonable
 
 
 def _numbers(x):
@@ -40,21 +49,21 @@ def out(tmp_path_factory):
 
 
 def test_stretching_quick(out):
-    data = _check_json(out / "stretching.json", pe.stretching(out, quick=True))
+    data = _check_json(out / "stretching.json", stretching(out, quick=True))
     assert set(data["configurations"]) == {"task_d_max", "authors_d_max_0.002"}
     authors = data["configurations"]["authors_d_max_0.002"]
-    assert all(t["d_max"] == pytest.approx(pe.AUTHORS_D_MAX) for t in authors["tasks"].values())
+    assert all(t["d_max"] == pytest.approx(AUTHORS_D_MAX) for t in authors["tasks"].values())
     for cfg in data["configurations"].values():
         assert set(cfg["tasks"]) == {"rope.wrapping_cylinder", "cloth.passing_single_pole"}
-        assert len(cfg["tasks"]["cloth.passing_single_pole"]["runs"]) == len(pe.STRETCH_VARIANTS["cloth"])
-        assert len(cfg["tasks"]["rope.wrapping_cylinder"]["runs"]) == len(pe.STRETCH_VARIANTS["rope"])
+        assert len(cfg["tasks"]["cloth.passing_single_pole"]["runs"]) == len(STRETCH_VARIANTS["cloth"])
+        assert len(cfg["tasks"]["rope.wrapping_cylinder"]["runs"]) == len(STRETCH_VARIANTS["rope"])
         for task in cfg["tasks"].values():
             assert task["gamma_s"] > 1 and task["tear_strain"] > task["gamma_s"]
             for run in task["runs"].values():
                 for key in ("max_stretch_ratio", "steps_above_gamma_s", "torn", "first_torn_step",
                             "max_stretch_ratio_after_cone", "cone_first_active_step", "max_edge_strain"):
                     assert key in run
-                assert run["steps"] == pe.QUICK_STEPS
+                assert run["steps"] == PAPER_QUICK_STEPS
                 assert run["max_stretch_ratio"] >= 1.0 - 1e-9
                 assert len(run["series"]["stretch_ratio"]) == run["steps"]
                 assert run["torn"] == (run["first_torn_step"] is not None)
@@ -64,7 +73,7 @@ def test_stretching_quick(out):
 
 
 def test_task_performance_quick(out):
-    data = _check_json(out / "task_performance.json", pe.task_performance(out, quick=True))
+    data = _check_json(out / "task_performance.json", task_performance(out, quick=True))
     assert set(data["tasks"]) == {"rope.matching_zig_path", "cloth.covering_two_cylinders"}
     for task in data["tasks"].values():
         assert set(task["runs"]) == {"benchmark", "dirigid"}
@@ -80,13 +89,42 @@ def test_task_performance_quick(out):
 
 
 def test_bench_controllers_quick(out):
-    data = _check_json(out / "bench_controllers.json", pe.bench_controllers(out, quick=True, states=3))
-    assert list(data["tasks"]) == [f"{d}.{t}" for d, t in pe.CONTROL_TASKS]
+    data = _check_json(out / "bench_controllers.json", bench_controllers(out, quick=True, states=3))
+    assert list(data["tasks"]) == [f"{d}.{t}" for d, t in CONTROL_TASKS]
     for task in data["tasks"].values():
-        assert set(task["controllers"]) == set(pe.BENCH_CONTROLLERS)
+        assert set(task["controllers"]) == set(BENCH_CONTROLLERS)
         for row in task["controllers"].values():
             assert row["calls"] == 3
             assert 0 < row["mean_ms"] <= row["max_ms"] and row["p95_ms"] <= row["max_ms"]
             assert row["mean_model_evals"] >= 1
         assert task["ratio_mean_dirigid_over_benchmark"] > 0
     _check_png(out / "bench_controllers.png")
+
+
+def test_the_scatter_fallback_draws_on_an_agg_canvas():
+    env = dirigid_suite.load("rope", "matching_zig_path", task_kwargs={"random": 0})
+    env.reset()
+    image = render_scatter(env, CAMERAS["rope.matching_zig_path"], np.zeros(3), size=(120, 160))
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 2  # points drawn, not a blank canvas
+
+
+def test_a_figure_draws_without_pyplot(tmp_path):
+    fig, ax = figures.subplots(2, 1)
+    ax.plot([0, 1], [1, 0])
+    fig.savefig(tmp_path / "line.png")
+    _check_png(tmp_path / "line.png")
+    assert figures.pixels(fig).shape == (100, 200, 3)
+
+
+def test_json_is_strict_and_what_is_returned_is_what_is_read(tmp_path):
+    data = {"nan": float("nan"), "inf": np.inf, "array": np.array([1.0, np.nan]), "scalar": np.float32(0.5),
+            "tuple": (1, "a"), 2: np.bool_(True)}
+    written = write_json(data, tmp_path / "x.json")
+    assert written == {"nan": None, "inf": None, "array": [1.0, None], "scalar": 0.5, "tuple": [1, "a"], "2": True}
+    assert json.loads((tmp_path / "x.json").read_text()) == written == jsonable(data)
+
+
+def test_the_table_i_note_is_made_from_the_numbers():
+    assert TABLE_I_NOTE == ("Paper (i7-8700K): benchmark 5.5, 5.4, 15.3, 3.7 ms per call; new method 34.2, 83.4, "
+                            "236.3, 100.8 ms (34-236 ms) with 50.7, 143.5, 83.8, 63.3 model evaluations per call.")

@@ -12,7 +12,7 @@ import pytest
 import controllers
 import dirigid_suite
 from controllers import registry
-from dirigid_suite import docs
+from dirigid_suite.experiments import docs
 from dirigid_suite.rollout import run_episode
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -23,7 +23,7 @@ README = ROOT / "README.md"
 def test_readme_holds_exactly_the_generated_table(key):
     text = README.read_text()
     assert docs.section(text, key) == docs.tables()[key], (
-        f"the README's {key} table is out of date: run `python -m dirigid_suite.docs README.md`"
+        f"the README's {key} table is out of date: run `python -m dirigid_suite.experiments.docs README.md`"
     )
 
 

@@ -11,15 +11,14 @@ import types
 
 import numpy as np
 import pytest
+import rerun
 
 import controllers
 import dirigid_suite
 from controllers.base import Controller, ControllerInfo
-from dirigid_suite.rollout import run_episode
-from dirigid_suite.spec import Obstacle
-
-rerun = pytest.importorskip("rerun")
-from dirigid_suite import recording  # noqa: E402  (after the importorskip)
+from dirigid_suite import recording
+from dirigid_suite.geometry import Obstacle
+from dirigid_suite.recording import record_episode
 
 STEPS = 6
 
@@ -31,7 +30,7 @@ def _env(domain="rope", task="pull_turn", seed=0):
 def _record(path, controller="scripted", steps=STEPS, **kwargs):
     env = _env()
     ctrl = controllers.make(controller) if isinstance(controller, str) else controller
-    result = run_episode(env, ctrl, steps=steps, rrd_path=str(path), **kwargs)
+    result = record_episode(str(path), env, ctrl, steps=steps, **kwargs)
     return env, result
 
 
@@ -79,21 +78,21 @@ def test_recorded_values_match_the_episode(recorded):
     strips = data["/object/edges"]["LineStrips3D:strips"][result.steps]
     assert len(strips) == len(scene.edges)
     np.testing.assert_allclose(strips[0], last["points"][scene.edges[0]], atol=1e-6)
-    stretch = [data["/metrics/stretch_ratio"]["Scalars:scalars"][k][0] for k in range(1, result.steps + 1)]
+    stretch = [data["/metrics/stretch_ratio"]["Scalars:scalars"][k] for k in range(1, result.steps + 1)]
     np.testing.assert_allclose(stretch, result.metrics["stretch_ratio"])
-    control = [data["/metrics/control_error"]["Scalars:scalars"][k][0] for k in range(1, result.steps + 1)]
+    control = [data["/metrics/control_error"]["Scalars:scalars"][k] for k in range(1, result.steps + 1)]
     np.testing.assert_allclose(control, result.metrics["control_error"])
     q = data[f"/grippers/{scene.spec.grippers[0].name}"]["Transform3D:quaternion"][result.steps]
     w, x, y, z = last["gripper_quat"][0]
-    np.testing.assert_allclose(np.ravel(q), [x, y, z, w], atol=1e-6)  # Rerun stores xyzw
+    np.testing.assert_allclose(q, [x, y, z, w], atol=1e-6)  # Rerun stores xyzw
+    assert isinstance(stretch[0], float)  # a metric decodes to its value, not a one-element list
 
 
 def test_static_scene_config_and_timelines(recorded):
     env, _, data, path = recorded
     for obstacle in env.task.scene.obstacles:
         assert f"/scene/obstacles/{obstacle.name}" in data
-    text = data["/config"]["TextDocument:text"][None]
-    config = json.loads(text if isinstance(text, str) else text[0])
+    config = json.loads(data["/config"]["TextDocument:text"][None])
     assert config["task"] == "rope.pull_turn" and config["controller"] == "scripted"
     assert config["controller_config"] == {"repeat": False}
     assert config["task_config"]["gripper"] == "floating"
@@ -144,12 +143,15 @@ def test_a_run_that_raises_leaves_a_readable_file(tmp_path):
 def test_an_interrupted_run_leaves_a_readable_file(tmp_path):
     path = tmp_path / "interrupted.rrd"
 
-    def interrupt(k):
-        if k == 4:
+    done = []
+
+    def interrupt(before, action, after, info):
+        done.append(1)
+        if len(done) == 4:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        _record(path, steps=10, on_step=interrupt)
+        _record(path, steps=10, observers=(interrupt,))
     data = recording.read_recording(path)
     assert set(data["/object/points"]["Points3D:positions"]) == {0, 1, 2, 3, 4}
     assert set(data["/metrics/stretch_ratio"]["Scalars:scalars"]) == {0, 1, 2, 3, 4}
@@ -167,11 +169,11 @@ def test_the_same_rollout_gives_the_same_recording(tmp_path, recorded):
 
 def test_recording_ids_differ_between_seeds_and_controllers():
     a = recording.recording_id(recording.resolved_config(_env(seed=0), controllers.make("zero")),
-                               recording._random_digest(_env(seed=0).task))
+                               recording.random_digest(_env(seed=0).task))
     b = recording.recording_id(recording.resolved_config(_env(seed=0), controllers.make("zero")),
-                               recording._random_digest(_env(seed=1).task))
+                               recording.random_digest(_env(seed=1).task))
     c = recording.recording_id(recording.resolved_config(_env(seed=0), controllers.make("scripted")),
-                               recording._random_digest(_env(seed=0).task))
+                               recording.random_digest(_env(seed=0).task))
     assert len({a, b, c}) == 3
 
 
@@ -216,7 +218,7 @@ def test_controller_debug_entities_are_logged_and_cleared(tmp_path):
     assert set(data["/metrics/model_error"]["Scalars:scalars"]) == {1, 2}
     # Cleared when no longer reported (a Clear writes the ClearIsRecursive component).
     assert 3 in data["/predicted/delta"]["Clear:is_recursive"]
-    actives = [data["/metrics/active_constraints"]["Scalars:scalars"][k][0] for k in (1, 2, 3, 4)]
+    actives = [data["/metrics/active_constraints"]["Scalars:scalars"][k] for k in (1, 2, 3, 4)]
     assert actives == [1, 1, 0, 0]
     assert set(data["/controller/status"]["TextLog:text"]) == {1, 3}  # only when it changes
 
@@ -256,12 +258,9 @@ def test_importing_the_package_does_not_import_rerun():
 
 
 def test_arm_mode_records_link_clearance_and_tracking(tmp_path):
-    try:
-        env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0, "gripper": "iiwa"})
-    except (NotImplementedError, ModuleNotFoundError) as exc:
-        pytest.skip(f"arm mode not available: {exc}")
+    env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0, "gripper": "iiwa"})
     path = tmp_path / "arm.rrd"
-    run_episode(env, controllers.make("scripted"), steps=3, rrd_path=str(path))
+    record_episode(str(path), env, controllers.make("scripted"), steps=3)
     data = recording.read_recording(path)
     name = env.task.scene.spec.grippers[0].name
     assert set(data[f"/metrics/min_link_obstacle_distance/{name}"]["Scalars:scalars"]) == {0, 1, 2, 3}

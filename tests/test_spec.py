@@ -1,4 +1,5 @@
-"""Scene descriptions: validation of bad specs, and a user's scene built from one."""
+"""Scene descriptions: validation of bad specs, a user's scene built from one, registered names and
+arm layouts carried by the scene data."""
 
 from __future__ import annotations
 
@@ -6,10 +7,14 @@ import dataclasses
 
 import numpy as np
 import pytest
+from dm_control.utils import containers
 
 import dirigid_suite
-from dirigid_suite import rope
-from dirigid_suite.spec import Bounds, GoalSpec, Obstacle
+from dirigid_suite import cloth, rope
+from dirigid_suite.arms.placement import arm_layout, default_layout
+from dirigid_suite.geometry import Obstacle
+from dirigid_suite.loading import scene
+from dirigid_suite.spec import ArmBase, ArmLayout, Bounds, GoalSpec
 
 
 def test_bad_specs_name_what_is_valid():
@@ -23,7 +28,7 @@ def test_bad_specs_name_what_is_valid():
         Obstacle("t", "box", (0, 0, 0), (1, 1))
     with pytest.raises(ValueError, match="low < high"):
         Bounds((0, 0, 1), (1, 1, 0))
-    spec = rope.wrapping_cylinder_scene()
+    spec = rope.wrapping_cylinder()
     with pytest.raises(ValueError, match="gripper names must be unique"):
         spec.replace(grippers=(spec.grippers[0], dataclasses.replace(spec.grippers[1], name=spec.grippers[0].name)))
     with pytest.raises(ValueError, match="whole number of physics steps"):
@@ -42,7 +47,7 @@ def test_goal_copies_the_callers_targets():
 
 def test_a_rotated_gripper_moves_in_the_world_frame():
     """A gripper that starts turned 90 deg about z still moves along world +x for a +x command."""
-    spec = rope.pull_turn_scene()
+    spec = rope.pull_turn()
     turned = dataclasses.replace(spec.grippers[0], quat=(np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)))
     env = dirigid_suite.load_scene(spec.replace(grippers=(turned,)), random=0)
     ts = env.reset()
@@ -55,7 +60,7 @@ def test_a_rotated_gripper_moves_in_the_world_frame():
 
 
 def test_scene_authoring_warns_about_what_cannot_work():
-    spec = rope.wrapping_cylinder_scene()
+    spec = rope.wrapping_cylinder()
     far = np.array(spec.goal.targets, float)
     far[0] = (5.0, 5.0, 5.0)
     with pytest.warns(UserWarning, match="1 of 168 targets lie outside the bounds"):
@@ -72,3 +77,43 @@ def test_a_gripper_leaving_the_bounds_is_reported_once_with_its_step():
         for _ in range(40):
             env.step(np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.0]))
     assert sum("left the bounds" in str(w.message) for w in record) == 1
+
+
+def test_a_registered_scene_is_named_after_its_function():
+    for domain, module in (("rope", rope), ("cloth", cloth)):
+        for task, make_spec in module.SCENES.items():
+            assert make_spec is getattr(module, task) and make_spec.__name__ == task
+            assert make_spec().name == f"{domain}.{task}" == dirigid_suite.scene_spec(domain, task).name
+            assert module.SUITE[task].__doc__ == make_spec.__doc__
+
+
+def test_a_scene_function_may_not_name_its_scene_itself():
+    suite, scenes = containers.TaggedTasks(), {}
+
+    @scene(suite, scenes, "control")
+    def renamed():
+        return rope.pull_turn().replace(name="rope.other")
+
+    assert list(suite) == ["renamed"] and scenes["renamed"] is renamed
+    with pytest.raises(ValueError, match="named after its function"):
+        renamed()
+
+
+def test_the_arm_layout_belongs_to_the_grippers_start_poses():
+    spec = rope.wrapping_cylinder()
+    layout = spec.arm_layout
+    assert layout.start_poses == tuple((g.pos, g.quat) for g in spec.grippers)
+    assert arm_layout(spec) is layout
+    assert arm_layout(spec.replace(name="my.rope")) is layout  # a copy of the scene keeps its arms
+    # Grippers that start elsewhere: the registered bases were not chosen for them.
+    moved = spec.replace(grippers=tuple(dataclasses.replace(g, pos=np.add(g.pos, (0.0, 0.05, 0.0)))
+                                        for g in spec.grippers))
+    assert moved.arm_layout is layout and not layout.fits(moved.grippers)
+    assert arm_layout(moved) == default_layout(moved)
+    # A layout given with the new grippers is bound to them.
+    rebound = moved.replace(arm_layout=ArmLayout(bases=layout.bases, hand_yaw=layout.hand_yaw))
+    assert arm_layout(rebound).bases == layout.bases and rebound.arm_layout.fits(moved.grippers)
+    with pytest.raises(ValueError, match="1 arm bases for 2 grippers"):
+        spec.replace(arm_layout=ArmLayout(bases=(ArmBase((0.0, 0.0, 0.0)),)))
+    with pytest.raises(ValueError, match="1 hand_yaw entries for 2 arm bases"):
+        spec.replace(arm_layout=ArmLayout(bases=layout.bases, hand_yaw=(0.0,)))

@@ -7,8 +7,14 @@ import functools
 import mujoco
 import numpy as np
 import pytest
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
 
 import dirigid_suite
+from dirigid_suite import cloth, rope
+from dirigid_suite.loading import time_limit_seconds
+from dirigid_suite.mjcf_builder import build_mjcf
+from dirigid_suite.task import DeformableTask
 
 TASK_IDS = [f"{d}.{t}" for d, t in dirigid_suite.ALL_TASKS]
 
@@ -31,6 +37,76 @@ def _state(env) -> np.ndarray:
 def test_registry_lists_six_tasks():
     assert len(dirigid_suite.ALL_TASKS) == 6
     assert set(dirigid_suite.TASKS_BY_DOMAIN) == {"rope", "cloth"}
+
+
+def test_tagged_subsets_are_the_domains_tags_in_registration_order():
+    domains = {"rope": rope, "cloth": cloth}
+    assert set(dirigid_suite.TASKS_BY_TAG) == {"control", "stretching", "task_performance", "model_accuracy"}
+    for tag, tasks in dirigid_suite.TASKS_BY_TAG.items():
+        assert tasks == tuple((d, t) for d, t in dirigid_suite.ALL_TASKS if t in domains[d].SUITE.tagged(tag))
+    assert dirigid_suite.CONTROL is dirigid_suite.TASKS_BY_TAG["control"]
+    goal_tasks = tuple(t for t in dirigid_suite.ALL_TASKS if dirigid_suite.scene_spec(*t).goal.kind != "none")
+    assert dirigid_suite.CONTROL == goal_tasks
+    assert dirigid_suite.MODEL_ACCURACY == (("rope", "pull_turn"), ("cloth", "pull_turn"))
+    assert set(dirigid_suite.STRETCHING) | set(dirigid_suite.TASK_PERFORMANCE) == set(dirigid_suite.CONTROL)
+
+
+def test_the_environment_is_dm_controls(env):
+    assert isinstance(env, control.Environment)
+    assert env.control_timestep() == pytest.approx(env.task.spec.control_dt, rel=1e-12)
+
+
+def test_an_episode_truncates_after_exactly_time_limit_steps():
+    zero = np.zeros(6)
+    for steps in (1, 3, 7):
+        env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0, "time_limit_steps": steps})
+        env.reset()
+        for k in range(steps):
+            ts = env.step(zero)
+            assert ts.last() == (k == steps - 1), (steps, k)
+        assert ts.discount == 1.0  # truncated, not terminated
+        assert env.step(zero).first()
+
+
+@pytest.mark.parametrize("task", dirigid_suite.ALL_TASKS, ids=TASK_IDS)
+def test_every_episode_length_is_whole_steps_in_dm_controls_arithmetic(task):
+    """dm_control ends an episode at the first step count >= time_limit / period: for every length up
+    to the registered one (and beyond), the quotient must lie in (steps - 1, steps]."""
+    spec = dirigid_suite.scene_spec(*task)
+    timestep = dm_mujoco.Physics.from_xml_string(build_mjcf(spec)).timestep()
+    period = timestep * control.compute_n_steps(spec.control_dt, timestep)
+    for steps in range(1, 2 * spec.time_limit_steps + 1):
+        quotient = time_limit_seconds(steps, period) / period
+        assert steps - 1 < quotient <= steps, (steps, quotient)
+
+
+def test_environment_options():
+    def load(**environment_kwargs):
+        return dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0},
+                                  environment_kwargs=environment_kwargs)
+
+    for fixed in ({"control_timestep": 0.02}, {"n_sub_steps": 2}, {"legacy_step": False}):
+        with pytest.raises(ValueError, match=r"the control period is the scene's SceneSpec.control_dt \(0.01 s\)"):
+            load(**fixed)
+    with pytest.raises(ValueError, match=r"unknown environment option\(s\) \['frame_skip'\]; valid"):
+        load(frame_skip=2)
+    with pytest.raises(ValueError, match="positive finite number of seconds"):
+        load(time_limit=float("inf"))
+    with pytest.raises(ValueError, match="episode length once"):
+        dirigid_suite.load("rope", "pull_turn", task_kwargs={"time_limit_steps": 3},
+                           environment_kwargs={"time_limit": 0.03})
+    env = load(time_limit=0.03, flat_observation=True)  # seconds, as in dm_control: 3 steps
+    assert env.task.time_limit_steps == 3
+    ts = env.reset()
+    sizes = sum(int(np.prod(s.shape)) for s in env.observation_spec().values())
+    assert list(ts.observation) == ["observations"] and ts.observation["observations"].shape == (sizes,)
+    assert [env.step(np.zeros(6)).last() for _ in range(3)] == [False, False, True]
+
+
+def test_the_task_needs_the_substep_physics():
+    spec = dirigid_suite.scene_spec("rope", "pull_turn")
+    with pytest.raises(TypeError, match="SubstepPhysics"):
+        DeformableTask(spec).bind(dm_mujoco.Physics.from_xml_string(build_mjcf(spec)))
 
 
 def test_observations_match_specs_and_are_finite(env):

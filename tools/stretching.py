@@ -4,17 +4,20 @@ Default: ``rope.wrapping_cylinder`` (benchmark vs dirigid, s_s = 0.4) and ``clot
 (benchmark vs dirigid with s_s = 0.4, 0.6, 0.8) with ``terminate_on_tear=False``, so that gamma is
 followed past a tear, at the task's step bound and again at the authors' ``d_max = 0.002``.
 
-    python tools/stretching.py --out results/stretching [--seed S] [--quick]
+    python tools/stretching.py --out results/stretching [--seed S] [--quick] [--quiet]
 
 Writes ``stretching.json`` and ``stretching_rope.png``, ``stretching_cloth.png``,
 ``stretching_rope_dmax0.002.png``, ``stretching_cloth_dmax0.002.png``.
 
-With ``--scenes extra`` (scenes of dirigid_suite/extra_scenes.py), ``--scenes acceptance`` (the
-four control tasks, seeds 0-9, benchmark / dirigid / dirigid cone-only) or ``--scenes robust``
+With ``--scenes extra`` (scenes of dirigid_suite/experiments/extra_scenes.py), ``--scenes acceptance``
+(the four control tasks, seeds 0-9, benchmark / dirigid / dirigid cone-only) or ``--scenes robust``
 (dirigid with each stretching-row gain or margin moved 25% either way): full episodes in worker
 processes, ``episodes.jsonl`` (resumable) and ``summary.txt`` in the output folder.
 
-    python tools/stretching.py --scenes extra --out results/extra [--seeds 0,1] [--workers 2]
+    python tools/stretching.py --scenes extra --out results/extra [--seeds 0,1] [--workers 2] [--quiet]
+
+Logic: :mod:`dirigid_suite.experiments.stretching` (Fig. 7) and
+:mod:`dirigid_suite.experiments.stretching_study`.
 """
 
 from __future__ import annotations
@@ -22,29 +25,25 @@ from __future__ import annotations
 import argparse
 import sys
 
-from dirigid_suite import paper_experiments as pe
+from dirigid_suite.experiments import stretching_study
+from dirigid_suite.experiments.command_line import experiment_main, positive_int, run_tool, tool_parser
+from dirigid_suite.experiments.stretching import stretching, stretching_table
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument("--scenes", choices=("paper", "extra", "acceptance", "robust"), default="paper")
+    parser.add_argument("--scenes", choices=("paper", *stretching_study.STUDIES), default="paper")
     known, rest = parser.parse_known_args(argv)
     if known.scenes == "paper":
         written = "stretching.json and the stretching_*.png figures"
-        return pe.experiment_main(rest, __doc__, pe.stretching, pe.stretching_table, written)
-    from dirigid_suite import stretching_study
-
-    study = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    study.add_argument("--out", required=True, help="output folder")
+        return experiment_main(rest, __doc__, stretching, stretching_table, written)
+    study = tool_parser(__doc__, seed=False)
     study.add_argument("--seeds", default=None, help="comma-separated seeds (default: the study's own)")
-    study.add_argument("--workers", type=int, default=2, help="worker processes")
+    study.add_argument("--workers", type=positive_int, default=2, help="worker processes")
     args = study.parse_args(rest)
     seeds = None if args.seeds is None else tuple(int(s) for s in args.seeds.split(","))
-    records = stretching_study.study(known.scenes, args.out, seeds, args.workers,
-                                     progress=lambda msg: print(msg, file=sys.stderr, flush=True))
-    print(stretching_study.summary_table(records))
-    print(f"wrote episodes.jsonl and summary.txt in {args.out}")
-    return 0
+    return run_tool(args, lambda: stretching_study.study(known.scenes, args.out, seeds, args.workers),
+                    stretching_study.summary_table, f"episodes.jsonl and summary.txt in {args.out}")
 
 
 if __name__ == "__main__":

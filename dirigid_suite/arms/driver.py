@@ -8,7 +8,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from dirigid_suite.arms.frames import HAND_CLOSURE, _quat_of, _site_targets, _start_frames, standoffs
+from dirigid_suite.arms.frames import HAND_CLOSURE, hand_offsets, rot_to_quat, site_targets, standoffs, start_frames
 from dirigid_suite.arms.ik import ArmTracker, TrackerConfig
 from dirigid_suite.arms.model import NOMINAL_QPOS, set_arm_qpos, set_hand, unit_names
 from dirigid_suite.arms.placement import arm_layout
@@ -43,7 +43,7 @@ class ArmGrippers:
     rather than one jump per control step. Poses are measured: :meth:`pose` reads the grasp sites.
 
     Args:
-        model: the compiled scene of :func:`dirigid_suite.arms.scene.build_arm_physics` for ``spec``.
+        model: the compiled scene of :func:`dirigid_suite.arms.physics.build_arm_physics` for ``spec``.
         spec: the scene description.
         tracker_config: overrides of the tracker settings (``dt`` and ``hold_lead`` are set here).
     """
@@ -76,8 +76,8 @@ class ArmGrippers:
         self._ctrl_lo = model.actuator_ctrlrange[self._act, 0]
         self._ctrl_hi = model.actuator_ctrlrange[self._act, 1]
         self.standoff = standoffs(spec)
-        self.hand_offset = self.layout.hand_offsets()
-        self._pos0, self._rot0 = _start_frames(spec)
+        self.hand_offset = hand_offsets(self.layout)
+        self._pos0, self._rot0 = start_frames(spec)
         self.q0 = self._start_configuration()
         # The posture the IK's null space keeps: the start configuration, so that the arms do not
         # start a self-motion toward NOMINAL_QPOS when the episode begins.
@@ -93,8 +93,8 @@ class ArmGrippers:
             set_arm_qpos(self._model, scratch, unit, NOMINAL_QPOS)
         mujoco.mj_kinematics(self._model, scratch)
         self.tracker.reset(scratch)
-        q, err = self.tracker.solve(scratch, *_site_targets(self._pos0, self._rot0, self.standoff,
-                                                             self.hand_offset))
+        q, err = self.tracker.solve(scratch, *site_targets(self._pos0, self._rot0, self.standoff,
+                                                            self.hand_offset))
         if err > 1e-5:
             raise ValueError(f"the arms cannot reach the grippers' start poses (pose error {err:.3g})")
         return q
@@ -130,7 +130,7 @@ class ArmGrippers:
             self._place(data)
         dq = np.asarray(dq, float).reshape(-1, 6)
         self._pos = self._pos + dq[:, :3]
-        self._rot = np.stack([quat_to_rot(apply_rotation(_quat_of(r), w))
+        self._rot = np.stack([quat_to_rot(apply_rotation(rot_to_quat(r), w))
                               for r, w in zip(self._rot, dq[:, 3:], strict=True)])
         self._q_start = self.tracker.q_ref.copy()
         measured = data.qpos[self.tracker._qadr]
@@ -161,15 +161,19 @@ class ArmGrippers:
 
     def targets(self) -> tuple[np.ndarray, np.ndarray]:
         """Commanded grasp-site positions (G, 3) and rotations (G, 3, 3) at the end of the step."""
-        return _site_targets(self._pos, self._rot, self.standoff, self.hand_offset)
+        return site_targets(self._pos, self._rot, self.standoff, self.hand_offset)
 
     def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Measured gripper origins (G, 3) [m] and orientations (G, 4) wxyz, from the grasp sites."""
         site_pos = data.site_xpos[self._site]
         site_rot = data.site_xmat[self._site].reshape(-1, 3, 3)
         pos = site_pos + self.standoff[:, None] * site_rot[:, :, 2]
-        quat = np.stack([_quat_of(r @ o.T) for r, o in zip(site_rot, self.hand_offset, strict=True)])
+        quat = np.stack([rot_to_quat(r @ o.T) for r, o in zip(site_rot, self.hand_offset, strict=True)])
         return pos.copy(), quat
+
+    def site_rotations(self, data: mujoco.MjData) -> np.ndarray:
+        """(G, 3, 3) measured rotations of the hands' grasp sites (world frame)."""
+        return data.site_xmat[self._site].reshape(-1, 3, 3).copy()
 
     def joint_positions(self, data: mujoco.MjData) -> np.ndarray:
         """(G, 7) measured arm joint positions [rad]."""

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from dirigid_suite.spec import ArmBase  # scene data: where the arms of a scene stand
+
 #: Robot files, relative to the ``assets/mjcf/robots`` folder.
 IIWA_XML = ("iiwa", "iiwa7.xml")
 HAND_XML = ("hand", "three_finger_hand.xml")
@@ -57,14 +59,6 @@ def servo_gains(timestep: float, bandwidth: float = 180.0, damping_ratio: float 
     inertia = np.asarray(SERVO_INERTIA)
     w = min(bandwidth, 0.45 / (damping_ratio * timestep))
     return inertia * w**2, 2.0 * damping_ratio * inertia * w
-
-
-@dataclasses.dataclass(frozen=True)
-class ArmBase:
-    """Pose of one arm's base in the world frame: ``pos`` (3,) in m, ``quat`` (4,) wxyz."""
-
-    pos: tuple[float, float, float]
-    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
