@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
 import os
 import pathlib
 import sys
@@ -56,6 +57,16 @@ def _writable_file(parser, path: str | None, option: str) -> None:
         parser.error(f"{option} {path}: the folder {folder} does not exist")
     if not os.access(folder, os.W_OK):
         parser.error(f"{option} {path}: the folder {folder} is not writable")
+    # Permissions do not tell everything (/proc, a read-only mount): try, and leave no file behind.
+    target = pathlib.Path(path)
+    existed = target.exists()
+    try:
+        with target.open("ab"):
+            pass
+    except OSError as exc:
+        parser.error(f"{option} {path}: cannot write it ({exc.strerror or exc})")
+    if not existed:
+        target.unlink()
 
 
 def _writable_folder(parser, path: str, option: str) -> None:
@@ -196,24 +207,37 @@ def _quiet_option(p: argparse.ArgumentParser) -> None:
                    "terminal)")
 
 
+class _DefaultsShown(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows an option's default unless there is nothing to show (``None``, a flag) or its help
+    already says it."""
+
+    def _get_help_string(self, action) -> str:
+        text = action.help or ""
+        nothing = action.default is None or action.default is False or action.default == argparse.SUPPRESS
+        if nothing or "default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dirigid", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser = functools.partial(sub.add_parser, formatter_class=_DefaultsShown)
     p = sub.add_parser("list", help="list tasks and controllers")
     p.set_defaults(handler=_cmd_list, parser=p)
 
     p = sub.add_parser("run", help="run one episode and print its metrics",
                        description="Run one episode of a registered task (DOMAIN TASK, e.g. `rope wrapping_cylinder`; "
                                    "`dirigid list` shows them) with a controller, print its metrics and optionally "
-                                   "write a Rerun recording.",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                                   "write a Rerun recording.")
     p.add_argument("domain", help="rope or cloth")
     p.add_argument("task", help="a task of that domain (dirigid list)")
     p.add_argument("--controller", default="zero", help="a registered controller (dirigid list)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="controller option (repeatable)")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="episode seed (start pose, vertex noise)")
     p.add_argument("--steps", type=int, default=None, help="control steps (default: the task's limit)")
-    p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
+    p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating",
+                   help="free-floating grippers or iiwa arms with hands")
     p.add_argument("--rrd", default=None, help="write a Rerun recording to this path")
     _quiet_option(p)
     p.set_defaults(handler=_cmd_run, parser=p)
@@ -225,7 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="at most this many steps per episode")
     p.add_argument("--workers", type=int, default=1, help="worker processes")
     p.add_argument("--out", default="compare", help="output folder (results.csv, plots)")
-    p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating")
+    p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating",
+                   help="free-floating grippers or iiwa arms with hands")
     p.add_argument("--record", action="store_true", help="also write a Rerun recording per episode")
     p.add_argument("--resume", action="store_true", help="keep OUT/results.csv and skip the episodes in it")
     _quiet_option(p)
@@ -233,20 +258,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="simulation speed of each task (zero controller)")
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids (default: all)")
-    p.add_argument("--steps", type=int, default=100)
-    p.add_argument("--seed", type=int_at_least(0), default=0)
+    p.add_argument("--steps", type=int, default=100, help="control steps timed per task")
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="episode seed")
     _quiet_option(p)
     p.set_defaults(handler=_cmd_bench, parser=p)
 
     p = sub.add_parser("reproduce", help="the paper's experiments into OUT/REPORT.md")
-    p.add_argument("--out", default="reproduce")
-    p.add_argument("--quick", action="store_true", help="a smoke test: the controller experiments run a few "
-                   "steps each (under a minute instead of the full run)")
+    p.add_argument("--out", default="reproduce", help="output folder (REPORT.md, figures, JSON)")
+    p.add_argument("--quick", action="store_true", help="a smoke test, about 80 s on 2 cores: the model-accuracy "
+                   "episodes run in full (their phases need the whole script), the controller experiments a few "
+                   "steps each")
     p.add_argument("--steps", type=int, default=None, help="at most this many steps in the model-accuracy "
                    "episodes (and in a --tasks comparison); the paper's controller experiments then run "
                    "shortened, as with --quick")
     p.add_argument("--workers", type=int, default=1, help="worker processes for the controller episodes")
-    p.add_argument("--seed", type=int_at_least(0), default=0)
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="episode seed")
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids to restrict the run to")
     _quiet_option(p)
     p.set_defaults(handler=_cmd_reproduce, parser=p)

@@ -41,7 +41,9 @@ def passing_single_pole() -> SceneSpec:
             parts.vertical_cylinder("pole", (0.0, 0.0, 0.32), 0.04, 0.7, style="pole"),
             parts.table(0.2005, (-0.28, 0.0), (0.105, 0.26), thickness=0.2005),
         ),
-        goal=GoalSpec("cover", targets=targets, cover_distance=0.025, success_threshold=0.0),
+        # Success: laid flat on the table the cloth covers every target; allowed, 5% of the targets
+        # times the cover distance (8 targets missed by up to 2.5 cm).
+        goal=GoalSpec("cover", targets=targets, cover_distance=0.025, success_threshold=0.2),
         bounds=Bounds((-0.5, -0.4, 0.0), (0.45, 0.4, 0.6), 0.025),
         time_limit_steps=250,
         gamma_s=GAMMA_S,
@@ -81,8 +83,10 @@ def covering_two_cylinders() -> SceneSpec:
             parts.vertical_cylinder("standing_cylinder", stand_c, stand_r, stand_h),
             parts.horizontal_cylinder_y("lying_cylinder", lie_c, lie_r, 0.8),
         ),
+        # Success: the cloth (0.16 m^2) can drape the disc and the ring (0.09 m^2) whole; allowed, 5% of
+        # the 452 targets times the cover distance (0.57 m).
         goal=GoalSpec("cover", targets=np.concatenate([disc, ring]), cover_distance=0.025,
-                      success_threshold=0.0),
+                      success_threshold=0.57),
         bounds=Bounds((-0.7, -0.45, 0.1), (0.2, 0.45, 0.8), 0.03),
         time_limit_steps=350,
         gamma_s=GAMMA_S,

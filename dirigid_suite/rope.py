@@ -40,7 +40,9 @@ def wrapping_cylinder() -> SceneSpec:
             parts.table(0.7, (0.06, 0.15), (0.6, 0.6)),
             parts.vertical_cylinder("cylinder", cyl_center, cyl_r, cyl_h),
         ),
-        goal=GoalSpec("cover", targets=targets, cover_distance=0.025, success_threshold=0.0),
+        # Success: within 5% of the targets times the cover distance (0.21 m) of the best the rope can do,
+        # wrapped level against the cylinder at z = 1.0 (12.41 m: it reaches 60% round, 3 of 8 heights).
+        goal=GoalSpec("cover", targets=targets, cover_distance=0.025, success_threshold=12.6),
         bounds=Bounds((-0.45, -0.3, 0.7), (0.55, 0.6, 1.3), 0.025),
         time_limit_steps=600,
         gamma_s=GAMMA_S,

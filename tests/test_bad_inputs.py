@@ -21,6 +21,11 @@ CLI_CASES = [
     (["run", "rope", "pull_turn", "--controller", "nosuch"], "unknown controller"),
     (["run", "rope", "nosuch"], "unknown task"),
     (["compare", "--controllers", "zero", "--out", "/proc/cmp"], "--out"),
+    (["run", "rope", "pull_turn", "--rrd", "/proc/x.rrd"], "--rrd"),
+    (["run", "rope", "pull_turn", "--rrd", "/no/such/folder/x.rrd"], "--rrd"),
+    (["run", "rope", "pull_turn", "--seed", "-1"], "--seed"),
+    (["run", "rope", "pull_turn", "--controller", "benchmark", "--set", "k_t=-2"], "k_t"),
+    (["run", "rope", "wrapping_cylinder", "--controller", "scripted"], "scripted"),
     (["run", "rope", "pull_turn", "--steps", "0"], "--steps"),
 ]
 

@@ -62,6 +62,7 @@ def test_bad_arguments_are_usage_errors_naming_the_valid_choices(argv, names, ca
         assert name in err, (name, err)
 
 
+@pytest.mark.slow
 def test_compare_writes_one_row_per_episode_and_plots(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", "--controllers", "zero,scripted", "--tasks", "rope.pull_turn,cloth.pull_turn",

@@ -87,7 +87,7 @@ def test_rms_is_root_mean_square_of_point_norms():
     assert rms(np.zeros((5, 3))) == 0.0
 
 
-@pytest.mark.parametrize("domain", ["rope", "cloth"])
+@pytest.mark.parametrize("domain", ["rope", pytest.param("cloth", marks=pytest.mark.slow)])
 def test_errors_are_finite_non_negative_and_shaped(domain):
     env = _env(domain)
     trace = model_errors(env, controllers.make("scripted"), paper_models(env.task.scene), steps=STEPS)
@@ -133,7 +133,7 @@ def test_commands_are_the_executed_clipped_ones():
         np.testing.assert_allclose(trace.commands[k], env.task.validate_action(trace.requested[k]))
 
 
-@pytest.mark.parametrize("domain", ["rope", "cloth"])
+@pytest.mark.parametrize("domain", ["rope", pytest.param("cloth", marks=pytest.mark.slow)])
 def test_zero_command_predicts_no_motion_so_error_is_the_simulated_rms(domain):
     env = _env(domain)
     scene = env.task.scene

@@ -48,6 +48,7 @@ def out(tmp_path_factory):
     return tmp_path_factory.mktemp("paper")
 
 
+@pytest.mark.slow
 def test_stretching_quick(out):
     data = _check_json(out / "stretching.json", stretching(out, quick=True))
     assert set(data["configurations"]) == {"task_d_max", "authors_d_max_0.002"}
@@ -72,6 +73,7 @@ def test_stretching_quick(out):
         _check_png(out / f"{name}.png")
 
 
+@pytest.mark.slow
 def test_task_performance_quick(out):
     data = _check_json(out / "task_performance.json", task_performance(out, quick=True))
     assert set(data["tasks"]) == {"rope.matching_zig_path", "cloth.covering_two_cylinders"}
@@ -88,6 +90,7 @@ def test_task_performance_quick(out):
         _check_png(out / task["frames_png"])
 
 
+@pytest.mark.slow
 def test_bench_controllers_quick(out):
     data = _check_json(out / "bench_controllers.json", bench_controllers(out, quick=True, states=3))
     assert list(data["tasks"]) == [f"{d}.{t}" for d, t in CONTROL_TASKS]

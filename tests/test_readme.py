@@ -106,3 +106,39 @@ def test_the_models_example_runs():
     ns = {"env": env, "ts": env.reset(), "dq": np.zeros(12), "dqs": np.zeros((3, 12))}
     exec(code, ns)
     assert ns["dp"].shape == (30, 3) and ns["dps"].shape == (3, 30, 3) and ns["J"].shape == (90, 12)
+
+
+def _readme_commands() -> list[str]:
+    """The ``dirigid`` commands of the README's bash blocks (continuations joined, comments cut);
+    not ``pip``, ``pytest`` (their own tests) nor ``rerun`` (it opens the viewer)."""
+    import re
+
+    commands = []
+    for block in re.findall(r"```bash\n(.*?)\n```", README.read_text(), flags=re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            for part in line.split("  #", 1)[0].split("&&"):
+                if part.strip().startswith("dirigid "):
+                    commands.append(" ".join(part.split()))
+    return commands
+
+
+@pytest.mark.slow
+def test_every_readme_command_runs_headless_without_a_warning(tmp_path):
+    """Each README command, as written, with no display and no MUJOCO_GL: exit 0 and not one warning
+    on stderr (a GLFW "DISPLAY is missing", a SceneWarning, a RuntimeWarning ...)."""
+    import os
+    import shlex
+    import shutil
+    import subprocess
+
+    commands = _readme_commands()
+    assert any(c.startswith("dirigid reproduce") for c in commands) and len(commands) >= 6
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
+    exe = shutil.which("dirigid")
+    assert exe is not None, "the dirigid command is not installed (pip install -e .)"
+    for command in commands:
+        done = subprocess.run([exe, *shlex.split(command)[1:]], cwd=tmp_path, env=env, capture_output=True,
+                              text=True, timeout=900)
+        assert done.returncode == 0, f"{command}\n{done.stderr[-2000:]}"
+        assert "warning" not in done.stderr.lower(), f"{command}\n{done.stderr[-2000:]}"
+    assert (tmp_path / "reproduce" / "REPORT.md").exists() and (tmp_path / "compare" / "results.csv").exists()

@@ -117,3 +117,21 @@ def test_the_arm_layout_belongs_to_the_grippers_start_poses():
         spec.replace(arm_layout=ArmLayout(bases=(ArmBase((0.0, 0.0, 0.0)),)))
     with pytest.raises(ValueError, match="1 hand_yaw entries for 2 arm bases"):
         spec.replace(arm_layout=ArmLayout(bases=layout.bases, hand_yaw=(0.0,)))
+
+
+def test_the_wrapping_success_threshold_is_reachable_by_a_rope_hugging_the_cylinder():
+    """The threshold sits just above the error of the rope wrapped level against the cylinder."""
+    from dirigid_suite.desired_motion import DesiredMotionGoal
+    from dirigid_suite.materials import material_for
+
+    spec = dirigid_suite.scene_spec("rope", "wrapping_cylinder")
+    radius = material_for("rope", spec.object.material).radius
+    goal = DesiredMotionGoal(spec.goal, spec.bounds, spec.obstacles, radius)
+    cylinder = next(o for o in spec.obstacles if o.name == "cylinder")
+    hug = cylinder.size[0] + radius
+    n, length = spec.object.count[0], spec.object.size[0]
+    angles = 3.4 + np.arange(n) * length / (n - 1) / hug
+    points = np.stack([cylinder.pos[0] + hug * np.cos(angles), cylinder.pos[1] + hug * np.sin(angles),
+                       np.full(n, 1.0)], axis=1)
+    ideal = goal(points).task_error
+    assert ideal < spec.goal.success_threshold < ideal + 0.05 * 0.025 * len(spec.goal.targets) + 0.01

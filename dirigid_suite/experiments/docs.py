@@ -35,7 +35,7 @@ def _goal(spec) -> str:
     goal = spec.goal
     if goal.kind == "none":
         return "none (scripted motion)"
-    return f"{goal.kind} {len(goal.targets)} targets"
+    return f"{goal.kind} {len(goal.targets)} targets; solved at task error <= {goal.success_threshold:g} m"
 
 
 def tasks_table() -> str:
