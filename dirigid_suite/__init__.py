@@ -39,6 +39,8 @@ _PUBLIC = {
     "cache_dir": "dirigid_suite.desired_motion",
     "clear_cache": "dirigid_suite.desired_motion",
     "Scene": "dirigid_suite.scene",
+    "register_environments": "dirigid_suite.gymnasium_env",
+    "to_gymnasium": "dirigid_suite.gymnasium_env",
     "Obstacle": "dirigid_suite.geometry",
     "ArmBase": "dirigid_suite.spec",
     "ArmLayout": "dirigid_suite.spec",

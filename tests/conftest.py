@@ -1,7 +1,8 @@
 """Test-wide settings: which tests the README's test command leaves to CI.
 
-No rendering backend is set here: the package chooses one itself (headless by default), and the
-tests see what a user sees.
+The rendering backend is the package's own headless choice (``dirigid_suite.headless``), made here
+because test modules import dm_control (third party, sorted first) before ``dirigid_suite``, and
+dm_control fixes its OpenGL backend when its renderer is first imported.
 
 ``python -m pytest -q`` (the README's command) deselects the tests marked ``slow`` to stay under 3
 minutes on a 2-core machine; CI runs them as well (``python -m pytest -q -m slow``). Slow are the
@@ -10,6 +11,10 @@ episodes on the tasks whose reset is slowest (their cloth settles on a table or 
 """
 
 import pytest
+
+from dirigid_suite.headless import choose_gl_backend
+
+choose_gl_backend()
 
 SLOW_TASKS = ("cloth.pull_turn", "cloth.covering_two_cylinders")
 
