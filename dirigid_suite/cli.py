@@ -8,20 +8,23 @@ usage errors naming what is valid, and shows progress (:mod:`dirigid_suite.exper
 from __future__ import annotations
 
 import argparse
-import ast
 import functools
+import json
 import os
 import pathlib
 import sys
 
 import numpy as np
 
-from dirigid_suite.experiments import progress
+from dirigid_suite.experiments import progress, ray_backend, sweeps
 from dirigid_suite.experiments.command_line import int_at_least
 from dirigid_suite.experiments.compare import (
+    BACKENDS,
     check_controllers,
+    check_results_file,
     compare,
     markdown_table,
+    result_fields,
     split_task,
     summarise,
     task_ids,
@@ -38,13 +41,7 @@ def _parse_set(items: list[str]) -> dict:
         if "=" not in item:
             raise argparse.ArgumentTypeError(f"--set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
-        if value.strip().lower() in ("nan", "inf", "+inf", "-inf"):  # floats literal_eval does not read
-            out[key.strip()] = float(value)
-            continue
-        try:
-            out[key.strip()] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[key.strip()] = value
+        out[key.strip()] = sweeps.parse_value(value)  # the one rule, shared with --grid
     return out
 
 
@@ -164,17 +161,64 @@ def _check_names(parser, tasks=(), ctrls=()) -> None:
         parser.error(str(exc))
 
 
+def _json_object(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"--runtime-env expects a JSON object, got {text!r} ({exc})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"--runtime-env expects a JSON object, got {text!r}")
+    return value
+
+
+def _compare_grid(args, parser, ctrls: list[str]) -> dict:
+    """``--grid`` as ``{controller: {option: values}}``, every combination checked now (a bad option
+    or value is a usage error before any episode runs)."""
+    try:
+        grid = sweeps.grid_from_entries(args.grid or [])
+    except ValueError as exc:
+        parser.error(str(exc))
+    _check_names(parser, ctrls=[*ctrls, *grid])
+    try:
+        result_fields(sweeps.option_names(sweeps.variants(ctrls, grid)))
+    except (ValueError, TypeError) as exc:
+        parser.error(f"--grid: {exc}")
+    return grid
+
+
+def _compare_backend(args, parser) -> None:
+    """Usage errors of ``--backend`` and its options, Ray's absence included."""
+    if args.backend != "ray":
+        for option, value in (("--address", args.address), ("--runtime-env", args.runtime_env)):
+            if value is not None:
+                parser.error(f"{option} needs --backend ray")
+    elif not ray_backend.available():
+        parser.error(ray_backend.INSTALL_HINT)
+
+
 def _cmd_compare(args, parser) -> int:
-    ctrls = _csv(args.controllers)
+    ctrls = _csv(args.controllers) if args.controllers else []
     tasks = _csv(args.tasks) if args.tasks else list(task_ids("control"))
-    if not ctrls:
-        parser.error("--controllers needs at least one name")
+    if not ctrls and not args.grid:
+        parser.error("--controllers or --grid needs at least one controller")
     _check_names(parser, tasks, ctrls)
+    grid = _compare_grid(args, parser, ctrls)
+    _compare_backend(args, parser)
     _writable_folder(parser, args.out, "--out")
-    rows = compare(ctrls, tasks, args.seeds, steps=args.steps, workers=args.workers, out=args.out,
-                   record=args.record, resume=args.resume, gripper=args.gripper)
+    if args.resume:
+        try:
+            check_results_file(pathlib.Path(args.out) / "results.csv")
+        except ValueError as exc:
+            parser.error(str(exc))
+    try:
+        rows = compare(ctrls, tasks, args.seeds, steps=args.steps, workers=args.workers, out=args.out,
+                       record=args.record, resume=args.resume, gripper=args.gripper, grid=grid,
+                       backend=args.backend, address=args.address, runtime_env=args.runtime_env)
+    except ray_backend.BackendError as exc:  # Ray could not be started or reached: nothing ran
+        print(f"dirigid compare: {exc}", file=sys.stderr)
+        return 1
     metrics = ("steps", "final_task_error", "max_stretch_ratio", "max_penetration", "mean_solve_time_ms")
-    print(markdown_table(summarise(rows, metrics), ("task", "controller", "episodes", *metrics)))
+    print(markdown_table(summarise(rows, metrics), ("task", "variant", "episodes", *metrics)))
     out = pathlib.Path(args.out)
     print(f"results: {out / 'results.csv'}; plots: {out / 'final_task_error.png'}, {out / 'max_stretch_ratio.png'}")
     return 1 if any(r.get("error") for r in rows) else 0
@@ -242,12 +286,27 @@ def build_parser() -> argparse.ArgumentParser:
     _quiet_option(p)
     p.set_defaults(handler=_cmd_run, parser=p)
 
-    p = sub.add_parser("compare", help="controllers x tasks x seeds episodes: a CSV, a table and plots")
-    p.add_argument("--controllers", required=True, help="comma-separated controller names")
+    p = sub.add_parser("compare", help="controllers x tasks x seeds episodes: a CSV, a table and plots",
+                       description="Run every controller variant x task x seed episode (a variant: a controller "
+                                   "with its defaults, or one combination of a --grid), one row each in "
+                                   "OUT/results.csv as it ends, then a table and plots.")
+    p.add_argument("--controllers", default=None, help="comma-separated controller names, run with their defaults "
+                   "(a controller with a --grid runs its grid instead)")
+    p.add_argument("--grid", action="append", metavar="CONTROLLER:OPTION=V1,V2,...",
+                   help="sweep a controller option (repeatable; values read as --set values are; several "
+                   "options of one controller multiply, e.g. --grid dirigid:s_s=0.4,0.6 --grid dirigid:k_g=2,4)")
     p.add_argument("--tasks", default=None, help="comma-separated domain.task ids (default: the control tasks)")
     p.add_argument("--seeds", type=_seeds, default=[0], help="comma-separated seeds (default: 0)")
     p.add_argument("--steps", type=int, default=None, help="at most this many steps per episode")
-    p.add_argument("--workers", type=int, default=1, help="worker processes")
+    p.add_argument("--workers", type=int, default=1, help="episodes at once: worker processes, or the CPUs of a "
+                   "local Ray runtime (a cluster's --address: its own CPUs)")
+    p.add_argument("--backend", choices=BACKENDS, default="local", help="local: a process pool on this machine; "
+                   "ray: one Ray task per episode (pip install -e \".[ray]\")")
+    p.add_argument("--address", default=None, help="with --backend ray: the cluster to run on (auto: the one "
+                   "`ray start` joined this machine to; default: a local Ray runtime of --workers CPUs)")
+    p.add_argument("--runtime-env", type=_json_object, default=None, metavar="JSON",
+                   help="with --backend ray: Ray's runtime_env, e.g. '{\"working_dir\": \".\"}' to ship this "
+                   "checkout to nodes where dirigid is not installed")
     p.add_argument("--out", default="compare", help="output folder (results.csv, plots)")
     p.add_argument("--gripper", choices=("floating", "iiwa"), default="floating",
                    help="free-floating grippers or iiwa arms with hands")

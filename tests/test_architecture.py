@@ -50,6 +50,8 @@ RESTRICTED = {
     "rerun": {"recording"},
     "matplotlib": {"experiments"},
     "tqdm": {"experiments", "cli"},
+    "ray": {"experiments"},
+    "gymnasium": {"suite"},
 }
 
 

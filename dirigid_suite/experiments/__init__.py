@@ -2,7 +2,9 @@
 ``tools/`` scripts import this subpackage; every episode runs through
 :func:`dirigid_suite.rollout.run_episode`, observed by what :mod:`.instruments` provides.
 
-- the commands: :mod:`.compare` (``dirigid compare``, figures in :mod:`.compare_plots`),
+- the commands: :mod:`.compare` (``dirigid compare``, figures in :mod:`.compare_plots`, parameter
+  grids in :mod:`.sweeps`, the Ray backend in :mod:`.ray_backend`, timed against the local pool by
+  :mod:`.sweep_backends`),
   :mod:`.sim_speed` (``dirigid bench``, ``tools/bench_sim.py``), :mod:`.reproduce` (``dirigid
   reproduce``; its ``REPORT.md`` sections in :mod:`.report`);
 - the paper's experiments: :mod:`.model_accuracy` (Fig. 4, 5, on the measurement of

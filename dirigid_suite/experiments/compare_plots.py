@@ -8,26 +8,41 @@ from collections.abc import Sequence
 import numpy as np
 
 from dirigid_suite.experiments import figures
+from dirigid_suite.experiments.sweeps import row_label
+
+
+def variant_color(j: int, count: int):
+    """The colour of the ``j``-th of ``count`` variants: matplotlib's ten cycle colours, tab20 beyond
+    ten (the cycle would repeat: a grid's variants must stay told apart)."""
+    if count <= 10:
+        return f"C{j}"
+    from matplotlib import colormaps
+
+    return colormaps["tab20"](j % 20)
 
 
 def plot_bars(rows: Sequence[dict], metric: str, path, ylabel: str, line: float | None = None,
               bottom: float | None = None, task_lines: dict[str, float] | None = None,
               task_line_label: str = "") -> None:
-    """Grouped bars of ``metric`` (mean over seeds; dots: single seeds) per task and controller;
+    """Grouped bars of ``metric`` (mean over seeds; dots: single seeds) per task and controller
+    variant (legend: :func:`~dirigid_suite.experiments.sweeps.row_label`, e.g. ``dirigid[s_s=0.6]``);
     ``line`` a dashed line across, ``task_lines`` a red one over each task's group."""
     ok = [r for r in rows if not r.get("error")]
     tasks = list(dict.fromkeys(r["task"] for r in ok))
-    ctrls = list(dict.fromkeys(r["controller"] for r in ok))
-    fig = figures.figure(max(6.0, 1.6 * len(tasks) * max(len(ctrls), 1) / 2 + 2), 4.0)
+    ctrls = list(dict.fromkeys(row_label(r) for r in ok))
+    # Wider with more bars, up to a page: a large grid gets thinner bars rather than a 40-inch figure.
+    fig = figures.figure(min(max(6.0, 1.6 * len(tasks) * max(len(ctrls), 1) / 2 + 2), 16.0), 4.0)
     ax = fig.add_subplot()
     width = 0.8 / max(len(ctrls), 1)
     for j, c in enumerate(ctrls):
+        label = c  # on the variant's first bar (it may have no row on the first task)
         for i, t in enumerate(tasks):
-            vals = [float(r[metric]) for r in ok if r["task"] == t and r["controller"] == c]
+            vals = [float(r[metric]) for r in ok if r["task"] == t and row_label(r) == c]
             if not vals:
                 continue
             x = i + (j - (len(ctrls) - 1) / 2) * width
-            ax.bar(x, np.mean(vals), width * 0.9, color=f"C{j}", label=c if i == 0 else None)
+            ax.bar(x, np.mean(vals), width * 0.9, color=variant_color(j, len(ctrls)), label=label)
+            label = None
             ax.plot([x] * len(vals), vals, "k.", ms=4)
     if line is not None:
         ax.axhline(line, color="k", lw=0.8, ls="--")
@@ -39,7 +54,9 @@ def plot_bars(rows: Sequence[dict], metric: str, path, ylabel: str, line: float 
         ax.set_ylim(bottom=bottom)
     ax.set_xticks(range(len(tasks)), tasks, rotation=15, ha="right", fontsize=8)
     ax.set_ylabel(ylabel)
-    if ctrls:
+    if len(ctrls) > 6:  # a grid's long labels: beside the axes, not over the bars
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 + len(ctrls) // 16)
+    elif ctrls:
         ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
 
