@@ -1,6 +1,6 @@
 """Analytic geometry of static primitive obstacles: signed distance and segment entry.
 
-Shapes are the MuJoCo primitives of :class:`dirigid_suite.spec.Obstacle` (``halfspace``, ``box``,
+Shapes are the MuJoCo primitives of :class:`dirigid_suite.geometry.Obstacle` (``halfspace``, ``box``,
 ``cylinder``, ``capsule``, ``sphere``), optionally *inflated*: grown by a ball of radius ``inflate``
 (a Minkowski sum), which is how a rope of radius ``r`` sees an obstacle when its centre line is
 queried. An inflated box is a box with rounded edges and corners, an inflated cylinder has rounded
@@ -38,9 +38,9 @@ from dirigid_suite.geometry._groups import KindGroup, StackedBounds, world_box
 from dirigid_suite.geometry._obstacle import OBSTACLE_KINDS, Obstacle
 from dirigid_suite.geometry._segments import GRAZING_TOL
 
-# The work is split over sibling modules: geometry_primitives (signed distance and normal of each
-# kind), geometry_segments (segment entry: closed forms and the Newton refinement) and geometry_group
-# (obstacles of one kind stacked in their frames). This module checks inputs and combines the groups.
+# The work is split over sibling modules: _primitives (signed distance and normal of each kind),
+# _segments (segment entry: closed forms and the Newton refinement) and _groups (obstacles of one
+# kind stacked in their frames). This module checks inputs and combines the groups.
 
 # A (point, obstacle) pair is dismissed without its exact distance only when the cheap lower bound
 # exceeds the segment's length by this much (m): far above the rounding of the bound (about 1e-15 m
@@ -95,7 +95,7 @@ def _check_inflate(inflate) -> float:
 
 def _check_obstacle(obstacle) -> Obstacle:
     if not isinstance(obstacle, Obstacle):
-        raise TypeError(f"expected a dirigid_suite.spec.Obstacle, got {type(obstacle).__name__}")
+        raise TypeError(f"expected a dirigid_suite.geometry.Obstacle, got {type(obstacle).__name__}")
     return obstacle
 
 
