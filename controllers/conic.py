@@ -151,6 +151,7 @@ class ConicQP:
         cols, rows = np.nonzero(_pattern(self.structure).T)  # column-major order of the pattern
         self._a_rows, self._a_cols = rows, cols
         self._a_indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))]
+        self._a_flat = rows * n + cols
         self._cones = cones
         self._a_shape = a.shape
         self._layout()
@@ -159,6 +160,9 @@ class ConicQP:
         self._p_cols = np.repeat(np.arange(n), np.arange(1, n + 1))
         self._p_rows = np.concatenate([np.arange(j + 1) for j in range(n)])
         self._p_indptr = np.r_[0, np.cumsum(np.arange(1, n + 1))]
+        # Flat positions of the patterns' entries: take() on the raveled matrix gathers the same values
+        # as indexing with (rows, cols), in a fraction of the time (once per subproblem).
+        self._p_flat = self._p_rows * n + self._p_cols
         self._solver = None
         self.solves, self.iterations = 0, 0  # solves and interior-point iterations, for reports
         self._z = None  # the last solve's dual, for lower_bound
@@ -179,7 +183,7 @@ class ConicQP:
         self._soc_rows = num_lin + 11 * num_g + np.arange(4 * len(socs))
 
     def _set_values(self, a: np.ndarray, b: np.ndarray) -> None:
-        values = a[self._a_rows, self._a_cols]
+        values = np.ravel(a).take(self._a_flat)
         if np.count_nonzero(values) != np.count_nonzero(a):
             raise ValueError("constraint rows outside their structure's pattern")
         self._a_values, self._b = values, b
@@ -196,7 +200,7 @@ class ConicQP:
         Returns:
             ``(x, status)`` as :func:`solve_qp` (``x`` in scaled units, None unless ``"ok"``).
         """
-        values = np.asarray(p, float)[self._p_rows, self._p_cols]
+        values = np.ravel(np.asarray(p, float)).take(self._p_flat)
         q = np.asarray(q, float)
         if self._solver is None:
             pm = sparse.csc_matrix((values, self._p_rows, self._p_indptr), shape=(self.size, self.size))

@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 
-from controllers.motion import point_motion_map, skew
+from controllers.motion import point_motion_map, skew, vector_norms
 from controllers.rest_paths import grasp_pairs
 from controllers.stretching_rows import StretchRowParams, StretchRows, pair_rows, path_rows
 from dirigid_suite.step_bound import StepBound
@@ -77,8 +78,11 @@ class ConstraintSet:
         """The bound on each gripper's weighted step norm [m]."""
         return self.step.d_max
 
-    def _extra_rows(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """The link rows, then the stretching rows (those present)."""
+    @functools.cached_property
+    def _extra(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The link rows, then the stretching rows (those present), stacked: ``(R, 6G)``, ``(R,)``;
+        None without any. Built once per set: every feasibility test of a call re-uses them (the
+        set is frozen, so the cache cannot go stale)."""
         rows, rhs = [], []
         if len(self.link_rhs):
             rows.append(self.link_rows)
@@ -86,44 +90,63 @@ class ConstraintSet:
         if self.stretch is not None and len(self.stretch.rhs):
             rows.append(self.stretch.rows)
             rhs.append(self.stretch.rhs)
-        return rows, rhs
+        if not rows:
+            return None
+        return _read_only(np.vstack(rows)), _read_only(np.concatenate(rhs))
 
-    def linear_rows(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every linear row ``A dq >= b``: the gripper collision rows, the link rows, then the
-        stretching rows."""
+    @functools.cached_property
+    def _linear(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`linear_rows`, built once per set (read-only arrays)."""
         n = 6 * self.num_grippers
         a = np.zeros((self.num_grippers, n))
         for g in range(self.num_grippers):
             a[g, 6 * g : 6 * g + 3] = self.collision_normal[g]
-        rows, rhs = self._extra_rows()
-        return np.vstack([a, *rows]), np.concatenate([self.collision_rhs, *rhs])
+        extra = self._extra
+        if extra is None:
+            return _read_only(a), _read_only(np.concatenate([self.collision_rhs]))
+        return _read_only(np.vstack([a, extra[0]])), _read_only(np.concatenate([self.collision_rhs, extra[1]]))
+
+    def linear_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every linear row ``A dq >= b`` (read-only ``(R, 6G)``, ``(R,)``): the gripper collision
+        rows, the link rows, then the stretching rows."""
+        return self._linear
 
     def violation(self, dq: np.ndarray) -> np.ndarray:
         """(2G + G + links + cones,) non-negative violations of every exact constraint (0 = satisfied):
         step norms, rotation bounds, collision rows, link rows, cones."""
+        return np.concatenate(list(self._violations(dq)))
+
+    def _violations(self, dq: np.ndarray):
+        """The parts of :meth:`violation`, in its order, one at a time: (2G,) step and rotation,
+        (G + links + rows,) linear rows, (cones,) cones."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        step = self.step.violation(c)
+        yield self.step.violation(c)
         coll = np.maximum(self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3]), 0.0)
-        rows, rhs = self._extra_rows()
-        if rows:
-            coll = np.concatenate([coll, np.maximum(np.concatenate(rhs) - np.vstack(rows) @ c.ravel(), 0.0)])
+        extra = self._extra
+        if extra is not None:
+            coll = np.concatenate([coll, np.maximum(extra[1] - extra[0] @ c.ravel(), 0.0)])
+        yield coll
         cone = []
         for k in self.cones:
             v = k.motion_map @ c[k.gripper]
-            cone.append(max(k.cos_half * np.linalg.norm(v) - k.axis @ v, 0.0))
-        return np.concatenate([step, coll, np.asarray(cone, float)])
+            # math.sqrt(v @ v) is np.linalg.norm(v) of a vector, bit for bit, without its overhead.
+            cone.append(max(k.cos_half * math.sqrt(v @ v) - k.axis @ v, 0.0))
+        yield np.asarray(cone, float)
 
     def feasible(self, dq: np.ndarray, tol: float = 1e-9) -> bool:
-        return bool(np.all(self.violation(dq) <= tol))
+        """Whether every violation is at most ``tol``: the parts of :meth:`violation` in turn, stopping
+        at the first that fails (most infeasible commands break a step bound or a linear row)."""
+        return all(bool(np.all(part <= tol)) for part in self._violations(dq))
 
     def active(self, dq: np.ndarray, tol: float = 1e-7) -> tuple[str, ...]:
         """Names of the constraints active (tight within ``tol``) at ``dq``."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        norms, rots = self.step.norms(c), self.step.rotations(c)
-        names = [f"step{g}" for g in range(self.num_grippers) if norms[g] >= self.d_max - tol]
-        names += [f"rotation{g}" for g in range(self.num_grippers) if rots[g] >= self.step.max_rotation - tol]
-        slack = np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs
-        names += [f"collision{g}" for g in range(self.num_grippers) if slack[g] <= tol]
+        # Compared as Python floats: the per-gripper tests read scalars, cheaper from lists.
+        norms, rots = self.step.norms(c).tolist(), self.step.rotations(c).tolist()
+        slack = (np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs).tolist()
+        names = [f"step{g}" for g, v in enumerate(norms) if v >= self.d_max - tol]
+        names += [f"rotation{g}" for g, v in enumerate(rots) if v >= self.step.max_rotation - tol]
+        names += [f"collision{g}" for g, v in enumerate(slack) if v <= tol]
         if len(self.link_rhs):
             link_slack = self.link_rows @ c.ravel() - self.link_rhs
             names += [f"link{r}" for r in np.flatnonzero(link_slack <= tol)]
@@ -132,7 +155,7 @@ class ConstraintSet:
             names += [f"{self.stretch.kind[r]}{r}" for r in np.flatnonzero(slack <= tol)]
         for k in self.cones:
             v = k.motion_map @ c[k.gripper]
-            if k.axis @ v - k.cos_half * np.linalg.norm(v) <= tol:
+            if k.axis @ v - k.cos_half * math.sqrt(v @ v) <= tol:  # math.sqrt(v @ v) is norm(v), bit for bit
                 names.append(f"cone{k.gripper}{k.other}")
         return tuple(names)
 
@@ -186,6 +209,12 @@ class ConstraintSet:
                 rows.append(row)
                 rhs.append(0.0)
         return np.array(rows), np.array(rhs)
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a``, made read-only: a cached array is shared by every caller."""
+    a.flags.writeable = False
+    return a
 
 
 def _generators(axis: np.ndarray, cos_half: float, sides: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -263,14 +292,14 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
     rhs = np.minimum(l_c - dist, 0.5 * d_max)
     # A gripper touching its obstacle has no defined normal (zero): it may not be asked to back
     # off along it, only to stay feasible at no motion.
-    rhs = np.where(np.linalg.norm(normal, axis=1) < 0.5, np.minimum(rhs, 0.0), rhs)
+    rhs = np.where(vector_norms(normal, axis=1) < 0.5, np.minimum(rhs, 0.0), rhs)
     active = float(observation["stretch_ratio"]) > scene.gamma_s
     cones = []
     pos = observation["gripper_pos"]
     if active:
         for g, k, i_g, nxt in _stretch_anchors(scene, stretching is not None):
             t = points[nxt] - points[i_g]
-            norm = np.linalg.norm(t)
+            norm = math.sqrt(t @ t)  # np.linalg.norm(t) of a vector, bit for bit
             if norm < 1e-12:
                 continue
             motion = point_motion_map(points[i_g] - pos[g])

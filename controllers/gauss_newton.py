@@ -68,7 +68,7 @@ def gauss_newton(residual: Callable, subproblem: Callable, x0: np.ndarray, feasi
     n = len(x)
     while solves < max_iter:
         h = 2.0 * (jac.T @ jac)
-        h[np.diag_indices(n)] += ridge * max(np.trace(h) / n, 1e-12)
+        h.flat[:: n + 1] += ridge * max(np.trace(h) / n, 1e-12)  # the diagonal, without index arrays
         g = 2.0 * (jac.T @ r)
         q = g - h @ x
         # The model's value at x minus a lower bound of its minimum bounds the predicted decrease.

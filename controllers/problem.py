@@ -44,8 +44,17 @@ class Problem:
         self._active = np.flatnonzero(self.weight > 0)
         self._obstacles = self.state.obstacles
         self._active_points = points[self._active]
-        self._active_distances = None if self.distances is None else self.distances.take(self._active)
+        self._active_distances_ = None
         self.evals = 0
+
+    @property
+    def _active_distances(self):
+        """``distances`` of the weighted points only, taken on first use: by then the constraints have
+        asked for the nearest obstacles of every point, and the subset inherits those exact distances
+        instead of computing them again."""
+        if self._active_distances_ is None and self.distances is not None:
+            self._active_distances_ = self.distances.take(self._active)
+        return self._active_distances_
 
     def objective_batch(self, dqs: np.ndarray) -> np.ndarray:
         """(N,) objective of the (N, 6G) commands."""

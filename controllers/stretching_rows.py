@@ -32,7 +32,7 @@ import functools
 import numpy as np
 from scipy.spatial import distance
 
-from controllers.motion import point_motion_map
+from controllers.motion import point_motion_map, vector_norms
 from controllers.rest_paths import grasp_pairs
 
 STRETCHING_MODES = ("rows", "cone")
@@ -97,7 +97,7 @@ def _topology(scene) -> dict:
     ends = np.sort(one_end, axis=1)
     return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "grasped": grasped, "one_end": one_end,
             "one_end_keys": ends[:, 0] * scene.num_points + ends[:, 1],
-            "pair_i": iu[0], "pair_j": iu[1], "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
+            "pair_keys": iu[0] * scene.num_points + iu[1], "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
 
 
 def path_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, gamma: float, d_max: float,
@@ -109,7 +109,7 @@ def path_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, gamma: float, 
     rows, rhs = [], []
     for g, k, path in top["paths"]:
         seg = np.diff(points[path], axis=0)
-        lengths = np.linalg.norm(seg, axis=1)
+        lengths = vector_norms(seg, axis=1)
         if len(path) < 2 or lengths[0] < 1e-12 or lengths[-1] < 1e-12:
             continue
         length = float(lengths.sum())
@@ -131,38 +131,76 @@ def linear_motion(scene, points: np.ndarray, gripper_pos: np.ndarray, anchors: n
     Directional rigidity at ``dq = 0`` with ``alpha = 1``; ``anchors`` (P,) bool marks points that
     stay where they are and weigh as one more, fixed, "gripper" in the inverse-geodesic weights.
     """
-    top = _topology(scene)
-    rho_g = top["rho_g"][which]  # (W, G)
+    static = _motion_static(scene, params.k_r)
+    held = static["held"][which]  # (W, G)
     num_g = scene.num_grippers
+    anchored = np.flatnonzero(anchors)
+    if anchored.size:
+        theta = _anchored_theta(scene, static, which, anchors, anchored)
+    else:  # no anchor: the weights are the scene's (inv_a = 0 adds nothing)
+        theta = static["theta"][which]
+    d = vector_norms(points[static["nearest"][which]] - points[which][:, None, :], axis=2)  # (W, G)
+    beta = np.where(held, 1.0, np.minimum(1.0, d / static["safe_rho"][which]) ** params.k_D)
+    lever = points[which][:, None, :] - gripper_pos[None]  # (W, G, 3)
+    lever *= (theta * static["w_r"][which])[..., None]  # scaled by the rotation weight
+    x, y, z = lever[..., 0], lever[..., 1], lever[..., 2]
+    trans = theta * beta  # (W, G)
+    # dth x r = -[r]x dth: rows of -skew(r); one scatter of every non-zero entry (_motion_layout).
+    out = np.zeros((len(which), 18 * num_g))
+    out[:, _motion_layout(num_g)] = np.concatenate([trans, trans, trans, z, -y, -z, x, y, -x], axis=1)
+    return out.reshape(len(which), 3, 6 * num_g)
+
+
+@functools.lru_cache(maxsize=32)
+def _motion_static(scene, k_r: float) -> dict:
+    """The command- and state-independent parts of :func:`linear_motion`, per point (P, G), from the
+    rest geodesic ``rho_g`` [m] to each gripper's grasp: ``held``, the inverse-geodesic weights ``inv``
+    [1/m] and, without anchors, ``theta``; the rotation weight ``w_r = exp(-k_r rho_g)``; ``safe_rho``
+    [m] (1 where held) and each gripper's nearest grasped vertex. Element-wise the same operations as
+    on a subset of the points, so indexing them gives the same numbers bit for bit."""
+    top = _topology(scene)
+    rho_g = top["rho_g"]
     held = rho_g <= 0.0
-    with np.errstate(divide="ignore"):
-        inv = np.where(held, 0.0, 1.0 / np.where(held, 1.0, rho_g))
-        if anchors.any():
-            rho_a = scene.rest_geodesic[np.ix_(which, np.flatnonzero(anchors))].min(axis=1)
-            inv_a = np.where(rho_a > 0, 1.0 / np.maximum(rho_a, 1e-300), np.inf)
-        else:
-            inv_a = np.zeros(len(which))
-    theta = inv / (inv.sum(axis=1) + inv_a)[:, None]
+    safe_rho = np.where(held, 1.0, rho_g)
+    inv = np.where(held, 0.0, 1.0 / safe_rho)
+    # A point held by every gripper has no inverse weight at all: 0/0, set to 0 (then held wholly).
+    with np.errstate(divide="ignore", invalid="ignore"):
+        theta = inv / inv.sum(axis=1)[:, None]
     theta[~np.isfinite(theta)] = 0.0
-    # Grasped points belong wholly to their gripper(s); anchors (not grasped) do not move.
+    _hold_wholly(theta, held)
+    return {"held": held, "safe_rho": safe_rho, "inv": inv, "theta": theta,
+            "w_r": np.exp(-k_r * rho_g), "nearest": top["nearest"]}
+
+
+def _hold_wholly(theta: np.ndarray, held: np.ndarray) -> np.ndarray:
+    """``theta`` (W, G) in place: a grasped point belongs wholly to its gripper(s)."""
     any_held = held.any(axis=1)
     theta[any_held] = held[any_held] / held[any_held].sum(axis=1, keepdims=True)
+    return any_held
+
+
+def _anchored_theta(scene, static: dict, which: np.ndarray, anchors: np.ndarray, anchored: np.ndarray) -> np.ndarray:
+    """(W, G) inverse-geodesic weights of the points ``which`` with the ``anchored`` points (indices,
+    non-empty) as one more, fixed, "gripper": anchors (not grasped) do not move."""
+    held, inv = static["held"][which], static["inv"][which]
+    rho_a = scene.rest_geodesic[np.ix_(which, anchored)].min(axis=1)
+    with np.errstate(divide="ignore"):
+        inv_a = np.where(rho_a > 0, 1.0 / np.maximum(rho_a, 1e-300), np.inf)
+        theta = inv / (inv.sum(axis=1) + inv_a)[:, None]
+    theta[~np.isfinite(theta)] = 0.0
+    any_held = _hold_wholly(theta, held)
     theta[anchors[which] & ~any_held] = 0.0
-    d = np.linalg.norm(points[top["nearest"][which]] - points[which][:, None, :], axis=2)  # (W, G)
-    beta = np.where(held, 1.0, np.minimum(1.0, d / np.where(held, 1.0, rho_g)) ** params.k_D)
-    w_r = np.exp(-params.k_r * rho_g)
-    out = np.zeros((len(which), 3, num_g, 6))
-    lever = points[which][:, None, :] - gripper_pos[None]  # (W, G, 3)
-    trans = theta * beta  # (W, G)
-    rot = theta * w_r
-    for k in range(3):
-        out[:, k, :, k] = trans
-    # dth x r = -[r]x dth: rows of -skew(r), scaled by the rotation weight.
-    x, y, z = lever[..., 0] * rot, lever[..., 1] * rot, lever[..., 2] * rot
-    out[:, 0, :, 4], out[:, 0, :, 5] = z, -y
-    out[:, 1, :, 3], out[:, 1, :, 5] = -z, x
-    out[:, 2, :, 3], out[:, 2, :, 4] = y, -x
-    return out.reshape(len(which), 3, 6 * num_g)
+    return theta
+
+
+@functools.lru_cache(maxsize=8)
+def _motion_layout(num_g: int) -> np.ndarray:
+    """(9G,) flat positions in a (3, G, 6) block of :func:`linear_motion`'s non-zero entries, in the
+    order of its values: the translation diagonal (k, g, k) for k = 0, 1, 2, then the rotation part
+    (0, g, 4), (0, g, 5), (1, g, 3), (1, g, 5), (2, g, 3), (2, g, 4)."""
+    entries = ((0, 0), (1, 1), (2, 2), (0, 4), (0, 5), (1, 3), (1, 5), (2, 3), (2, 4))
+    g = np.arange(num_g)
+    return np.concatenate([k * 6 * num_g + 6 * g + col for k, col in entries])
 
 
 def strained_pairs(scene, points: np.ndarray, count: int) -> np.ndarray:
@@ -176,7 +214,7 @@ def strained_pairs(scene, points: np.ndarray, count: int) -> np.ndarray:
         strain *= top["inv_rho"]
         best = np.argpartition(strain, len(strain) - count)[-count:] if count < len(strain) else \
             np.arange(len(strain))
-        keys.append(top["pair_i"][best] * n + top["pair_j"][best])
+        keys.append(top["pair_keys"][best])
     keys = np.unique(np.concatenate(keys))
     return np.stack([keys // n, keys % n], axis=1)
 
@@ -195,16 +233,16 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
     anchors = np.zeros(scene.num_points, bool)
     if obstacle_distance is not None:
         anchors = (obstacle_distance < params.anchor_distance) & ~top["grasped"]
-    which, inverse = np.unique(pairs, return_inverse=True)
+    which = np.unique(pairs)
     motion = linear_motion(scene, points, gripper_pos, anchors, params, which)
-    inverse = inverse.reshape(pairs.shape)
+    inverse = np.searchsorted(which, pairs)  # np.unique's inverse: which is sorted and holds every end
     i, j = pairs[:, 0], pairs[:, 1]
     vec = points[j] - points[i]
-    length = np.linalg.norm(vec, axis=1)
+    length = vector_norms(vec, axis=1)
     e = vec / np.maximum(length, 1e-12)[:, None]
     # Predicted dl = e . (D_j - D_i) dq = -a . dq.
     a = -np.einsum("rk,rkn->rn", e, motion[inverse[:, 1]] - motion[inverse[:, 0]])
-    block = np.linalg.norm(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)  # sum_g |a_g|
+    block = vector_norms(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)  # sum_g |a_g|
     s = length / scene.rest_geodesic[i, j]
     gamma_t = scene.gamma_s - params.pair_margin
     rhs = np.minimum(params.kappa * length * (s - gamma_t) / s, params.pair_cap * d_max * block)
