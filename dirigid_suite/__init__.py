@@ -34,7 +34,7 @@ _PUBLIC = {
     "load": "dirigid_suite.registry",
     "scene_spec": "dirigid_suite.registry",
     "load_scene": "dirigid_suite.loading",
-    "SceneWarning": "dirigid_suite.loading",
+    "SceneWarning": "dirigid_suite.spec_checks",
     "TaskConfig": "dirigid_suite.task",
     "cache_dir": "dirigid_suite.desired_motion",
     "clear_cache": "dirigid_suite.desired_motion",

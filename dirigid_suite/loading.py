@@ -14,14 +14,8 @@ from dm_control.utils import containers
 from dirigid_suite.materials import material_for
 from dirigid_suite.mjcf_builder import build_physics
 from dirigid_suite.spec import DEFAULT_SCENE_NAME, SceneSpec
-from dirigid_suite.spec_checks import scene_problems
+from dirigid_suite.spec_checks import SceneWarning, scene_problems
 from dirigid_suite.task import DeformableTask, TaskConfig
-
-
-class SceneWarning(UserWarning):
-    """A scene that builds but may not mean what its author intended (targets out of reach, an object
-    starting inside an obstacle, a gripper leaving the bounds)."""
-
 
 _TASK_OPTIONS = tuple(f.name for f in dataclasses.fields(TaskConfig))
 #: ``environment_kwargs`` accepted (options of ``dm_control.rl.control.Environment``).

@@ -13,6 +13,11 @@ from dirigid_suite.geometry import ObstacleSet
 from dirigid_suite.spec import SceneSpec, vertex_rest_positions
 
 
+class SceneWarning(UserWarning):
+    """A scene that builds but may not mean what its author intended (targets out of reach, an object
+    starting inside an obstacle, a gripper leaving the bounds during an episode)."""
+
+
 def scene_problems(spec: SceneSpec, radius: float) -> list[str]:
     """What is wrong with ``spec`` for an object of collision radius ``radius`` [m]."""
     problems = []

@@ -27,6 +27,7 @@ from dirigid_suite.mjcf_builder import OBJECT_NAME
 from dirigid_suite.physics import SubstepPhysics, divergence_count
 from dirigid_suite.scene import Scene
 from dirigid_suite.spec import SceneSpec, vertex_rest_positions
+from dirigid_suite.spec_checks import SceneWarning
 
 GRIPPER_MODES = ("floating", "iiwa")
 _FAR = 1.0  # [m] gripper-obstacle distances are reported up to this value
@@ -334,7 +335,7 @@ class DeformableTask(base.Task):
             g = int(out[0])
             warnings.warn(f"{self.spec.name}: gripper {self.spec.grippers[g].name!r} left the bounds "
                           f"{low.tolist()}..{high.tolist()} at step {self._steps} (at {np.round(pos[g], 3).tolist()})",
-                          UserWarning, stacklevel=2)
+                          SceneWarning, stacklevel=2)
 
     def _points(self, d) -> np.ndarray:
         # Vertex bodies hang from the world on three world-aligned slide joints: position = body

@@ -63,17 +63,17 @@ def test_scene_authoring_warns_about_what_cannot_work():
     spec = rope.wrapping_cylinder()
     far = np.array(spec.goal.targets, float)
     far[0] = (5.0, 5.0, 5.0)
-    with pytest.warns(UserWarning, match="1 of 168 targets lie outside the bounds"):
+    with pytest.warns(dirigid_suite.SceneWarning, match="1 of 168 targets lie outside the bounds"):
         dirigid_suite.load_scene(spec.replace(goal=dataclasses.replace(spec.goal, targets=far)))
     sunk = spec.replace(object=dataclasses.replace(spec.object, center=(0.06, 0.1575, 1.0)))  # in the cylinder
-    with pytest.warns(UserWarning, match="object points start inside an obstacle"):
+    with pytest.warns(dirigid_suite.SceneWarning, match="object points start inside an obstacle"):
         dirigid_suite.load_scene(sunk)
 
 
 def test_a_gripper_leaving_the_bounds_is_reported_once_with_its_step():
     env = dirigid_suite.load("rope", "pull_turn", task_kwargs={"random": 0})
     env.reset()
-    with pytest.warns(UserWarning, match=r"left the bounds .* at step \d+") as record:
+    with pytest.warns(dirigid_suite.SceneWarning, match=r"left the bounds .* at step \d+") as record:
         for _ in range(40):
             env.step(np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.0]))
     assert sum("left the bounds" in str(w.message) for w in record) == 1
