@@ -102,7 +102,7 @@ def load_scene(spec: SceneSpec, gripper: str = "floating", random=None, environm
         physics = build_arm_physics(spec)
     task = DeformableTask(spec, config, random=random)
     task.bind(physics)
-    period = physics.timestep() * control.compute_n_steps(spec.control_dt, physics.timestep())
+    period = physics.timestep() * task.substeps  # as dm_control counts it: n_sub_steps physics steps
     return control.Environment(physics, task, time_limit=time_limit_seconds(task.time_limit_steps, period),
                                control_timestep=spec.control_dt, **env_options)
 
