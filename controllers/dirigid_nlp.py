@@ -197,6 +197,7 @@ class DirigidController(Controller):
         self._lam_g = None
         self._failures = 0
         self._damper = ReversalDamper(cfg.reversal_shrink)
+        self._trust = cfg.trust()
 
     # -- the NLP path (IPOPT / SQP) -----------------------------------------------------------------
 
@@ -326,7 +327,8 @@ class DirigidController(Controller):
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
         cfg = self.config
-        problem, full = cfg.formulate(self.scene, observation, self.model)
+        self._trust.update(observation)
+        problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound))
         solve = self._solve_gauss_newton if cfg.solver == "gauss_newton" else self._solve_nlp
         cons, candidates, iters, solver_evals, status = solve(problem, full, observation)
         # Candidates: the solver's answer, the warm start and no motion; send the feasible one with

@@ -19,7 +19,9 @@ from controllers.problem import Problem
 from controllers.projection import feasible_set, project
 from controllers.registry import register
 from controllers.reversal import ReversalDamper
+from controllers.step_trust import StepTrust
 from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams
+from dirigid_suite.step_bound import StepBound
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,13 +35,20 @@ class DirigidParams:
         stretching: ``"rows"`` (default, beyond the paper: the paper's cone on every grasped point
             at the edge of a grasp, plus the always-on path and pair rows of
             :mod:`controllers.stretching_rows`) or ``"cone"`` (the paper's cone-only controller).
-        kappa, path_margin, path_cap, pair_count, pair_margin, pair_cap, anchor_distance: the
-            stretching rows' gains and margins (:class:`~controllers.stretching_rows.StretchRowParams`).
+        kappa, path_margin, path_cap, pair_count, pair_margin, pair_cap, anchor_distance,
+            pair_follow: the stretching rows' gains and margins
+            (:class:`~controllers.stretching_rows.StretchRowParams`).
         reversal_shrink: the step shrinks by this factor each time the command turns back at full
             step, and grows back by its inverse otherwise (:mod:`controllers.reversal`; 1, the
             default: off). Measured at 0.5: full-step reversals on rope.wrapping_cylinder 89% -> 0%
             of steps, but a worse task error (zig path 0.10 -> 0.22 m, two cylinders seed 0 5.6 -> 11.5 m),
             so it is not on by default.
+        trust_shrink, trust_levels, trust_patience, trust_tolerance: the trust region on the step
+            bound, beyond the paper (:mod:`controllers.step_trust`): the bound shrinks by
+            ``trust_shrink`` after a step that raised the task error by more than
+            ``trust_tolerance`` of itself, down to ``trust_shrink ** trust_levels``, and grows back
+            one level after ``trust_patience`` steps that did not (``trust_shrink`` 1: off, the
+            paper's fixed bound).
     """
 
     k_g: float = 4.0
@@ -56,13 +65,18 @@ class DirigidParams:
     pair_margin: float = StretchRowParams.pair_margin
     pair_cap: float = StretchRowParams.pair_cap
     anchor_distance: float = StretchRowParams.anchor_distance
+    pair_follow: float = StretchRowParams.pair_follow
     reversal_shrink: float = 1.0
+    trust_shrink: float = 0.5
+    trust_levels: int = 6
+    trust_patience: int = 3
+    trust_tolerance: float = 1e-3
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.s_s < 1.0:
             raise ValueError(f"s_s is the cosine of the cone's half-angle: 0 <= s_s < 1, got {self.s_s}")
         for name in ("k_g", "k_D", "k_r", "l_c", "kappa", "path_margin", "path_cap", "pair_margin", "pair_cap",
-                     "anchor_distance"):
+                     "anchor_distance", "pair_follow", "trust_tolerance"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -72,21 +86,30 @@ class DirigidParams:
             raise ValueError(f"reversal_shrink must be in (0, 1], got {self.reversal_shrink!r}")
         if self.pair_count < 0:
             raise ValueError(f"pair_count must be >= 0, got {self.pair_count}")
+        if not 0.0 < self.trust_shrink <= 1.0:
+            raise ValueError(f"trust_shrink must be in (0, 1], got {self.trust_shrink!r}")
+        for name in ("trust_levels", "trust_patience"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
 
-    def formulate(self, scene, observation: dict, model: DirectionalRigidity):
+    def formulate(self, scene, observation: dict, model: DirectionalRigidity, step: StepBound | None = None):
         """``(problem, constraints)`` at ``observation``: the objective of Eq. 1 and the full feasible
-        set, sharing one obstacle query."""
+        set (at ``step``, default the scene's step bound), sharing one obstacle query."""
         problem = Problem(scene, observation, model)
-        full = build_constraints(scene, observation, self.l_c, self.s_s, stretching=self.stretch_params(),
-                                 distances=problem.distances)
+        full = build_constraints(scene, observation, self.l_c, self.s_s, step=step,
+                                 stretching=self.stretch_params(), distances=problem.distances)
         return problem, full
+
+    def trust(self) -> StepTrust:
+        """A fresh trust region on the step bound (per episode)."""
+        return StepTrust(self.trust_shrink, self.trust_levels, self.trust_patience, self.trust_tolerance)
 
     def stretch_params(self) -> StretchRowParams | None:
         """The stretching rows' parameters, or None for the paper's cone-only controller."""
         if self.stretching == "cone":
             return None
         return StretchRowParams(self.kappa, self.path_margin, self.path_cap, self.pair_count, self.pair_margin,
-                                self.pair_cap, self.anchor_distance, self.k_D, self.k_r)
+                                self.pair_cap, self.anchor_distance, self.pair_follow, self.k_D, self.k_r)
 
 
 def gradient_descent(problem: Problem, constraints, start: np.ndarray, iterations: int, fd_step: float,
@@ -162,11 +185,13 @@ class DirigidPGDController(Controller):
         self._previous = np.zeros(scene.action_size)
         self._failures = 0
         self._damper = ReversalDamper(cfg.reversal_shrink)
+        self._trust = cfg.trust()
 
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
         cfg = self.config
-        problem, full = cfg.formulate(self.scene, observation, self.model)
+        self._trust.update(observation)
+        problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound))
         cons, warm, status = feasible_set(self._previous, full)
         # Start from the better of the previous command (warm start) and no motion, made feasible.
         starts = [warm] if cons.feasible(warm) else []

@@ -19,7 +19,9 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   object caught on an obstacle is stretched between the grippers and the contact, which the
   gripper-pair path does not see; this also covers a single gripper). With ``-a . dq`` the
   predicted ``dl`` and ``s = l / rho_ij``: ``a . dq >= min(kappa l (s - gamma_t') / s,
-  pair_cap d_max sum_g |a_g|)``, ``gamma_t' = gamma_s - pair_margin``.
+  pair_cap d_max sum_g |a_g|)``, ``gamma_t' = gamma_s - pair_margin``. The end of a pair farther
+  from every grasp is taken to follow its modelled motion only by ``pair_follow`` (the object's
+  far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row.
 
 Everything here is NumPy on the observation and the static scene.
 """
@@ -52,6 +54,13 @@ class StretchRowParams:
             with a higher task error; 0.015 between).
         pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
+        pair_follow: in a pair row, the end farther (in rest geodesic) from every grasp moves by this
+            fraction of its modelled motion (1: the model as it is). Measured on the cloth pole task
+            (seeds 0-4, rows alone): the most strained pair was a border edge two or three edges from a
+            grasp, both ends modelled to move with the gripper, so its row asked for nothing while the
+            cloth body lagged behind (friction, the pole) and the edge reached 1.22. Steps above
+            gamma_s + 0.02 / mean final error: 1: 3-26 of 250 / 9.3; 0.75: <= 4% / 13.7; 0.5: 0-2% /
+            16.1; 0: 0 / 20.4.
         k_D, k_r: the directional-rigidity gains of the linearised model.
     """
 
@@ -62,6 +71,7 @@ class StretchRowParams:
     pair_margin: float = 0.015
     pair_cap: float = 0.1
     anchor_distance: float = 0.004
+    pair_follow: float = 0.5
     k_D: float = 10.0
     k_r: float = 20.0
 
@@ -241,7 +251,15 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
     length = vector_norms(vec, axis=1)
     e = vec / np.maximum(length, 1e-12)[:, None]
     # Predicted dl = e . (D_j - D_i) dq = -a . dq.
-    a = -np.einsum("rk,rkn->rn", e, motion[inverse[:, 1]] - motion[inverse[:, 0]])
+    if params.pair_follow >= 1.0:
+        a = -np.einsum("rk,rkn->rn", e, motion[inverse[:, 1]] - motion[inverse[:, 0]])
+    else:  # the end farther from every grasp follows by pair_follow only (it lags: friction, mass)
+        rho_near = top["rho_g"].min(axis=1)
+        far_i = rho_near[i] >= rho_near[j]
+        w_j = np.where(far_i, 1.0, params.pair_follow)
+        w_i = np.where(far_i, params.pair_follow, 1.0)
+        a = -np.einsum("rk,rkn->rn", e, w_j[:, None, None] * motion[inverse[:, 1]]
+                       - w_i[:, None, None] * motion[inverse[:, 0]])
     block = vector_norms(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)  # sum_g |a_g|
     s = length / scene.rest_geodesic[i, j]
     gamma_t = scene.gamma_s - params.pair_margin

@@ -47,7 +47,9 @@ def test_every_command_satisfies_the_exact_constraints(case):
         for obs in states:
             for cone_on, near, o in _variants(scene, obs, rng):
                 if (cone_on, near) not in ctrls:
-                    ctrls[cone_on, near] = controllers.make(name)
+                    # The whole step bound on every state (the states' task errors are unrelated, so
+                    # the trust region would shrink it; tests/test_step_trust.py covers that).
+                    ctrls[cone_on, near] = controllers.make(name, trust_shrink=1.0)
                     ctrls[cone_on, near].reset(scene)
                 ctrl = ctrls[cone_on, near]
                 dq = ctrl(o)

@@ -3,6 +3,7 @@ that the controllers keep them, and how the set is relaxed when they conflict.""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -13,7 +14,7 @@ import dirigid_suite
 from controllers.constraints import build_constraints
 from controllers.models import DirectionalRigidity
 from controllers.projection import feasible_set
-from controllers.stretching_rows import StretchRowParams, linear_motion, pair_rows, path_rows
+from controllers.stretching_rows import StretchRowParams, linear_motion, pair_rows, path_rows, strained_pairs
 from dirigid_suite.transforms import quat_to_rot
 
 PARAMS = StretchRowParams()
@@ -113,3 +114,23 @@ def test_relaxations_end_at_the_safety_rows_and_each_admits_what_it_claims():
         if cons.stretch is not None:
             assert np.all(cons.stretch.rhs <= 0), status  # relaxed rows never ask to shorten
             assert cons.feasible(np.zeros(12)), status  # ... so no motion satisfies them
+
+
+def test_with_pair_follow_zero_the_far_end_of_a_pair_stays_put():
+    scene, obs = _reset("cloth", "passing_single_pole")
+    points, pos = np.asarray(obs["points"]), obs["gripper_pos"]
+    params = dataclasses.replace(PARAMS, pair_follow=0.0)
+    pairs = strained_pairs(scene, points, params.pair_count)
+    rows = pair_rows(scene, points, pos, None, scene.d_max, params)
+    assert len(rows.rhs) == len(pairs)  # every pair has a moving end: none is dropped
+    motion = linear_motion(scene, points, pos, np.zeros(scene.num_points, bool), params, np.arange(scene.num_points))
+    near = np.stack([scene.rest_geodesic[:, h].min(axis=1) for h in scene.grasped], axis=1).min(axis=1)
+    for (i, j), a in zip(pairs, rows.rows, strict=True):
+        e = (points[j] - points[i]) / np.linalg.norm(points[j] - points[i])
+        # dl = e . (D_j dq - 0) when i is the far end, e . (0 - D_i dq) when j is; the row is -dl.
+        expected = -e @ motion[j] if near[i] >= near[j] else e @ motion[i]
+        np.testing.assert_allclose(a, expected, atol=1e-15)
+    # With the model as it is (pair_follow 1), a pair of two points moved alike by one gripper
+    # predicts almost no change; with the far end lagging it predicts the near end's whole motion.
+    as_model = pair_rows(scene, points, pos, None, scene.d_max, dataclasses.replace(PARAMS, pair_follow=1.0))
+    assert np.abs(rows.rows).sum() > np.abs(as_model.rows).sum()

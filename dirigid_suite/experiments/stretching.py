@@ -28,7 +28,7 @@ from dirigid_suite.experiments.paper_common import (
 )
 
 # The paper's controller: its cone only, without the stretching rows and the reversal damping.
-PAPER_CONE_ONLY = (("s_s", 0.4), ("stretching", "cone"), ("reversal_shrink", 1.0))
+PAPER_CONE_ONLY = (("s_s", 0.4), ("stretching", "cone"), ("reversal_shrink", 1.0), ("trust_shrink", 1.0))
 AUTHORS_D_MAX = 0.002  # the step bound of the authors' parameter files [m per control step]
 STRETCH_VARIANTS = {
     # Fig. 7a: benchmark red, new method (s_s = 0.4) blue.

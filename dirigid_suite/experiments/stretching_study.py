@@ -28,11 +28,13 @@ from dirigid_suite.rollout import run_episode
 
 STUDY_TASKS = dirigid_suite.STRETCHING
 OTHER_TASKS = (("cloth", "covering_two_cylinders"), ("rope", "matching_zig_path"))
-# The paper's cone-only controller: no stretching rows and no reversal damping (both ours).
+# The paper's cone-only controller: no stretching rows, no reversal damping, no trust region (all ours).
 CONTROLLERS = (("benchmark", ()), ("dirigid", ()),
-               ("dirigid cone-only", (("reversal_shrink", 1.0), ("stretching", "cone"))))
-# The stretching rows' gains and margins moved 25% either way (robustness).
-ROBUST_PARAMS = ("kappa", "path_margin", "path_cap", "pair_margin", "pair_cap", "anchor_distance")
+               ("dirigid cone-only", (("reversal_shrink", 1.0), ("stretching", "cone"), ("trust_shrink", 1.0))))
+# The stretching rows' and the trust region's gains and margins moved 25% either way (robustness);
+# the integer ones rounded to the nearest whole number.
+ROBUST_PARAMS = ("kappa", "path_margin", "path_cap", "pair_margin", "pair_cap", "anchor_distance", "pair_follow",
+                 "trust_shrink", "trust_levels", "trust_patience", "trust_tolerance")
 ABOVE_MARGIN = 0.02
 
 
@@ -138,7 +140,10 @@ def robustness_episodes(seeds=range(10), tasks=STUDY_TASKS, spread: float = 0.25
     eps = []
     for name in ROBUST_PARAMS:
         for sign in (-1, 1):
-            value = getattr(defaults, name) * (1 + sign * spread)
+            default = getattr(defaults, name)
+            value = default * (1 + sign * spread)
+            if isinstance(default, int):
+                value = int(round(value))
             label = f"dirigid {name}={value:.4g}"
             eps += [Episode(f"{d}.{t}", label, "dirigid", ((name, value),), s) for d, t in tasks for s in seeds]
     return eps

@@ -25,7 +25,7 @@ BENCH_SPECS = {
     "benchmark": ("benchmark", {}),
     "dirigid": ("dirigid", {}),
     "dirigid_ipopt": ("dirigid", {"solver": "ipopt"}),
-    "dirigid_cone": ("dirigid", {"stretching": "cone"}),  # the paper's controller: no stretching rows
+    "dirigid_cone": ("dirigid", {"stretching": "cone", "trust_shrink": 1.0}),  # the paper's controller
     "dirigid_pgd": ("dirigid_pgd", {}),
 }
 BENCH_CONTROLLERS = tuple(BENCH_SPECS)

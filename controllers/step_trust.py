@@ -1,0 +1,83 @@
+"""A trust region on the step bound, judged by what the last step did to the task error.
+
+The controller's model is first order and blind to friction, and the cover tasks' desired motion
+only pulls cloth toward uncovered targets. Measured, with the stretching rows on:
+``cloth.covering_two_cylinders`` (seed 2) reached a task error of 9 at step 70, then the grippers
+kept moving at the full step bound while it rose to 67 (the pull toward the last targets dragged
+covered cloth off the others); ``rope.wrapping_cylinder`` swung up and down at the full step on 96%
+of steps with the task error flat (the desired motion alternately points at the targets above and
+below the rope). In both the step the model trusts is longer than what it predicts well.
+
+So, as a trust-region method judges its model by the outcome of the last step, the step bound
+(translation and rotation alike) shrinks by ``shrink`` (one level) after every step that raised the
+task error (by more than ``tolerance`` of itself), and grows back one level after ``patience`` steps
+in a row that did not, up to the whole bound. Levels are powers of ``shrink`` down to ``shrink **
+levels``: a few discrete step sets, so that the conic solver set up for each is re-used. A rise of
+gamma is deliberately not a reason to shrink: measured on ``cloth.passing_single_pole`` (seeds 0, 1,
+4, 6) that slowed the stretching rows' shortening too, and steps above gamma_s + 0.02 went from 10%
+to 38%.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from dirigid_suite.step_bound import StepBound
+
+
+@dataclasses.dataclass
+class StepTrust:
+    """Per episode: the trust level (0: the whole step bound) and the last task error seen.
+
+    Args:
+        shrink: the bound's factor per level, in (0, 1]; 1 turns the trust region off.
+        levels: the deepest level (the bound never goes below ``shrink ** levels`` of itself).
+        patience: steps in a row that did not raise the task error before the bound grows one level.
+        tolerance: a rise counts only above this fraction of the last error: the object settling by
+            itself moves the error too (measured on the cloth pole task, seeds 5-9: with every rise
+            counted the bound sat at its floor from step 60 on while the resting cloth crept the
+            error up by about 4e-5 of itself per step, and the task error stayed at 23). Seeds 0-9,
+            mean final task error at 1e-4 / 1e-3: cloth pole 19.9 / 18.1, two cylinders 21.3 / 20.2,
+            rope wrapping 13.7 / 13.4, zig path 0.07 / 0.07 (cone-only controller: 17.1, 16.7,
+            12.9, 0.04).
+    """
+
+    shrink: float
+    levels: int
+    patience: int
+    tolerance: float = 0.0
+    level: int = 0
+    calm: int = 0
+    last_error: float | None = None
+
+    def reset(self) -> None:
+        self.level, self.calm, self.last_error = 0, 0, None
+
+    @property
+    def scale(self) -> float:
+        """The fraction of the step bound allowed now, in (0, 1]."""
+        return self.shrink**self.level
+
+    def update(self, observation: dict) -> float:
+        """Judge the step that led to ``observation`` (its ``task_error``) and return the scale for
+        the next command. An observation without a task error (a user's own dict) leaves the
+        level as it is."""
+        if self.shrink >= 1.0 or "task_error" not in observation:
+            return self.scale
+        error = float(observation["task_error"])
+        if self.last_error is not None:
+            if error > self.last_error * (1.0 + self.tolerance):
+                self.level, self.calm = min(self.level + 1, self.levels), 0
+            else:
+                self.calm += 1
+                if self.calm >= self.patience:
+                    self.level, self.calm = max(self.level - 1, 0), 0
+        self.last_error = error
+        return self.scale
+
+    def bound(self, step: StepBound) -> StepBound:
+        """``step`` scaled to the current level (translation and rotation alike)."""
+        s = self.scale
+        if s >= 1.0:
+            return step
+        return dataclasses.replace(step, d_max=step.d_max * s, max_rotation=step.max_rotation * s)
