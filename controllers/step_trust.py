@@ -16,6 +16,14 @@ levels``: a few discrete step sets, so that the conic solver set up for each is 
 gamma is deliberately not a reason to shrink: measured on ``cloth.passing_single_pole`` (seeds 0, 1,
 4, 6) that slowed the stretching rows' shortening too, and steps above gamma_s + 0.02 went from 10%
 to 38%.
+
+Also measured and not kept (seeds 0-9, against the default): judging a rise against the highest
+error of the last five observations, with the rows relaxed to half and a quarter of their asked
+shortening before none, brought the rope's full-step reversals back to 93% and the two cylinders'
+mean final error to 24.0 (20.2), though the pole's fell to 15.9 (18.1). The zig path's match error
+flips between two values near the goal (0.11 <-> 0.13 m as targets cross their cover distance),
+which holds the bound near its floor there: its mean final error is 0.07 m against the cone-only
+controller's 0.04.
 """
 
 from __future__ import annotations
