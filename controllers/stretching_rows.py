@@ -56,10 +56,10 @@ class StretchRowParams:
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
         pair_follow: in a pair row, the end farther (in rest geodesic) from every grasp moves by this
             fraction of its modelled motion (1: the model as it is). Measured on the cloth pole task
-            (seeds 0-4, rows alone): the most strained pair was a border edge two or three edges from a
+            (seeds 0, 1, 2, 4, 6, rows alone): the most strained pair was a border edge two or three edges from a
             grasp, both ends modelled to move with the gripper, so its row asked for nothing while the
             cloth body lagged behind (friction, the pole) and the edge reached 1.22. Steps above
-            gamma_s + 0.02 / mean final error: 1: 3-26 of 250 / 9.3; 0.75: <= 4% / 13.7; 0.5: 0-2% /
+            gamma_s + 0.02 / mean final error: 1: 13-26 of 250 / 9.3; 0.75: <= 4% / 13.7; 0.5: 0-2% /
             16.1; 0: 0 / 20.4.
         k_D, k_r: the directional-rigidity gains of the linearised model.
     """
