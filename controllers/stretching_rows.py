@@ -93,7 +93,8 @@ class StretchRows:
 @functools.lru_cache(maxsize=32)
 def _topology(scene) -> dict:
     """Static per scene: the rest shortest paths between gripper pairs, each point's nearest grasped
-    vertex and rest geodesic per gripper, the structural edges with one end grasped."""
+    vertex and rest geodesic per gripper (and to the nearest grasp of any), the structural edges with one
+    end grasped."""
     rho = scene.rest_geodesic
     paths = [(pair.g, pair.k, pair.path()) for pair in grasp_pairs(scene) if pair.g < pair.k]
     nearest = np.stack([np.asarray(h)[np.argmin(rho[:, h], axis=1)] for h in scene.grasped], axis=1)  # (P, G)
@@ -105,7 +106,8 @@ def _topology(scene) -> dict:
     one_end = edges[grasped[edges[:, 0]] != grasped[edges[:, 1]]]
     iu = np.triu_indices(scene.num_points, 1)
     ends = np.sort(one_end, axis=1)
-    return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "grasped": grasped, "one_end": one_end,
+    return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "rho_near": rho_g.min(axis=1), "grasped": grasped,
+            "one_end": one_end,
             "one_end_keys": ends[:, 0] * scene.num_points + ends[:, 1],
             "pair_keys": iu[0] * scene.num_points + iu[1], "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
 
@@ -250,16 +252,13 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
     vec = points[j] - points[i]
     length = vector_norms(vec, axis=1)
     e = vec / np.maximum(length, 1e-12)[:, None]
-    # Predicted dl = e . (D_j - D_i) dq = -a . dq.
-    if params.pair_follow >= 1.0:
-        a = -np.einsum("rk,rkn->rn", e, motion[inverse[:, 1]] - motion[inverse[:, 0]])
-    else:  # the end farther from every grasp follows by pair_follow only (it lags: friction, mass)
-        rho_near = top["rho_g"].min(axis=1)
-        far_i = rho_near[i] >= rho_near[j]
-        w_j = np.where(far_i, 1.0, params.pair_follow)
-        w_i = np.where(far_i, params.pair_follow, 1.0)
-        a = -np.einsum("rk,rkn->rn", e, w_j[:, None, None] * motion[inverse[:, 1]]
-                       - w_i[:, None, None] * motion[inverse[:, 0]])
+    # Predicted dl = e . (w_j D_j - w_i D_i) dq = -a . dq: the end farther from every grasp lags
+    # (w = pair_follow: friction, mass), the other follows the model (w = 1, exactly the model's D).
+    far_i = top["rho_near"][i] >= top["rho_near"][j]
+    w_j = np.where(far_i, 1.0, params.pair_follow)
+    w_i = np.where(far_i, params.pair_follow, 1.0)
+    a = -np.einsum("rk,rkn->rn", e, w_j[:, None, None] * motion[inverse[:, 1]]
+                   - w_i[:, None, None] * motion[inverse[:, 0]])
     block = vector_norms(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)  # sum_g |a_g|
     s = length / scene.rest_geodesic[i, j]
     gamma_t = scene.gamma_s - params.pair_margin
