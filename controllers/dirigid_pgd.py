@@ -23,6 +23,10 @@ from controllers.step_trust import StepTrust
 from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams
 from dirigid_suite.step_bound import StepBound
 
+# The paper's cone-only controller as ``make`` overrides: every option beyond the paper off (the
+# stretching rows, the reversal damping, the trust region on the step bound).
+PAPER_OPTIONS = (("reversal_shrink", 1.0), ("stretching", "cone"), ("trust_shrink", 1.0))
+
 
 @dataclasses.dataclass(frozen=True)
 class DirigidParams:

@@ -12,6 +12,7 @@ import pathlib
 
 import numpy as np
 
+from controllers.dirigid_pgd import PAPER_OPTIONS
 from dirigid_suite.experiments import figures, progress
 from dirigid_suite.experiments.instruments import Watched
 from dirigid_suite.experiments.io import write_json
@@ -27,8 +28,8 @@ from dirigid_suite.experiments.paper_common import (
     status_counts,
 )
 
-# The paper's controller: its cone only, without the stretching rows and the reversal damping.
-PAPER_CONE_ONLY = (("s_s", 0.4), ("stretching", "cone"), ("reversal_shrink", 1.0), ("trust_shrink", 1.0))
+# The paper's controller: its cone only, at the paper's s_s.
+PAPER_CONE_ONLY = (("s_s", 0.4), *PAPER_OPTIONS)
 AUTHORS_D_MAX = 0.002  # the step bound of the authors' parameter files [m per control step]
 STRETCH_VARIANTS = {
     # Fig. 7a: benchmark red, new method (s_s = 0.4) blue.

@@ -20,6 +20,7 @@ import numpy as np
 
 import controllers
 import dirigid_suite
+from controllers.dirigid_pgd import PAPER_OPTIONS
 from dirigid_suite.experiments import progress
 from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
 from dirigid_suite.experiments.io import append_json_line
@@ -28,9 +29,7 @@ from dirigid_suite.rollout import run_episode
 
 STUDY_TASKS = dirigid_suite.STRETCHING
 OTHER_TASKS = (("cloth", "covering_two_cylinders"), ("rope", "matching_zig_path"))
-# The paper's cone-only controller: no stretching rows, no reversal damping, no trust region (all ours).
-CONTROLLERS = (("benchmark", ()), ("dirigid", ()),
-               ("dirigid cone-only", (("reversal_shrink", 1.0), ("stretching", "cone"), ("trust_shrink", 1.0))))
+CONTROLLERS = (("benchmark", ()), ("dirigid", ()), ("dirigid cone-only", PAPER_OPTIONS))
 # The stretching rows' and the trust region's gains and margins moved 25% either way (robustness);
 # the integer ones rounded to the nearest whole number.
 ROBUST_PARAMS = ("kappa", "path_margin", "path_cap", "pair_margin", "pair_cap", "anchor_distance", "pair_follow",

@@ -14,6 +14,7 @@ import numpy as np
 
 import controllers
 import dirigid_suite
+from controllers.dirigid_pgd import PAPER_OPTIONS
 from dirigid_suite.experiments import figures, progress
 from dirigid_suite.experiments.io import machine_state, write_json
 from dirigid_suite.experiments.paper_common import CONTROL_TASKS, format_table, status_counts
@@ -25,7 +26,7 @@ BENCH_SPECS = {
     "benchmark": ("benchmark", {}),
     "dirigid": ("dirigid", {}),
     "dirigid_ipopt": ("dirigid", {"solver": "ipopt"}),
-    "dirigid_cone": ("dirigid", {"stretching": "cone", "trust_shrink": 1.0}),  # the paper's controller
+    "dirigid_cone": ("dirigid", dict(PAPER_OPTIONS)),  # the paper's controller
     "dirigid_pgd": ("dirigid_pgd", {}),
 }
 BENCH_CONTROLLERS = tuple(BENCH_SPECS)
