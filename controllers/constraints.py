@@ -135,14 +135,38 @@ class ConstraintSet:
 
     def feasible(self, dq: np.ndarray, tol: float = 1e-9) -> bool:
         """Whether every violation is at most ``tol``: the parts of :meth:`violation` in turn, stopping
-        at the first that fails (most infeasible commands break a step bound or a linear row)."""
-        return all(bool(np.all(part <= tol)) for part in self._violations(dq))
+        at the first that fails (most infeasible commands break a step bound or a linear row).
+
+        ``max(x, 0) <= tol`` for every ``x`` of a part is ``max_k x_k <= tol`` when ``tol >= 0`` (NaN
+        fails both), so each part is tested on the largest of the same numbers :meth:`violation`
+        computes, without the clipping and concatenation (a call costs a few NumPy calls fewer; it
+        runs several times per controller call)."""
+        if not tol >= 0.0:
+            return all(bool(np.all(part <= tol)) for part in self._violations(dq))
+        c = np.asarray(dq, float).reshape(self.num_grippers, 6)
+        step = self.step
+        # StepBound.violation's numbers: its norms, and np.linalg.norm's formula for the rotations.
+        if not float((step.norms(c) - step.d_max).max()) <= tol:
+            return False
+        if not float((vector_norms(c[:, 3:], axis=1) - step.max_rotation).max()) <= tol:
+            return False
+        if not float((self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3])).max()) <= tol:
+            return False
+        extra = self._extra
+        if extra is not None and not float((extra[1] - extra[0] @ c.ravel()).max()) <= tol:
+            return False
+        for k in self.cones:
+            v = k.motion_map @ c[k.gripper]
+            if not k.cos_half * math.sqrt(v @ v) - k.axis @ v <= tol:  # as in _violations
+                return False
+        return True
 
     def active(self, dq: np.ndarray, tol: float = 1e-7) -> tuple[str, ...]:
         """Names of the constraints active (tight within ``tol``) at ``dq``."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
         # Compared as Python floats: the per-gripper tests read scalars, cheaper from lists.
-        norms, rots = self.step.norms(c).tolist(), self.step.rotations(c).tolist()
+        # vector_norms is StepBound.rotations' np.linalg.norm formula, bit for bit, for less dispatch.
+        norms, rots = self.step.norms(c).tolist(), vector_norms(c[:, 3:], axis=1).tolist()
         slack = (np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs).tolist()
         names = [f"step{g}" for g, v in enumerate(norms) if v >= self.d_max - tol]
         names += [f"rotation{g}" for g, v in enumerate(rots) if v >= self.step.max_rotation - tol]

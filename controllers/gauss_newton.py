@@ -68,7 +68,9 @@ def gauss_newton(residual: Callable, subproblem: Callable, x0: np.ndarray, feasi
     n = len(x)
     while solves < max_iter:
         h = 2.0 * (jac.T @ jac)
-        h.flat[:: n + 1] += ridge * max(np.trace(h) / n, 1e-12)  # the diagonal, without index arrays
+        # The diagonal as a strided view (the same additions as through h.flat, without its iterator).
+        diagonal = h.reshape(-1)[:: n + 1]
+        diagonal += ridge * max(np.trace(h) / n, 1e-12)
         g = 2.0 * (jac.T @ r)
         q = g - h @ x
         # The model's value at x minus a lower bound of its minimum bounds the predicted decrease.

@@ -1,0 +1,35 @@
+"""Fast paths equal their reference formulas bit for bit (issue 11: the speed work may not change
+any command, so each shortcut is checked against the plain computation it replaces)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rollout_states import rollout_states
+
+from controllers.constraints import build_constraints
+from controllers.stretching_rows import StretchRowParams
+
+TASKS = (("rope", "wrapping_cylinder"), ("cloth", "covering_two_cylinders"))
+
+
+def _constraint_sets(domain: str, task: str):
+    scene, observations = rollout_states(domain, task)
+    for obs in observations:
+        obs = dict(obs, stretch_ratio=np.asarray(scene.gamma_s + 0.05))  # cones on
+        full = build_constraints(scene, obs, 0.023, 0.4, stretching=StretchRowParams())
+        for _, cons in full.relaxations():
+            yield scene, cons
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_feasible_is_every_violation_within_tol(domain, task):
+    rng = np.random.default_rng(0)
+    for scene, cons in _constraint_sets(domain, task):
+        for _ in range(40):
+            dq = rng.normal(size=scene.action_size) * scene.d_max * 10 ** rng.uniform(-3, 0.3)
+            for tol in (1e-9, 0.0, 1e-3, -1e-9):
+                assert cons.feasible(dq, tol) == bool(np.all(cons.violation(dq) <= tol))
+        # On the boundary of the step bound: the comparison must use the same numbers.
+        dq = scene.step_bound.clip(rng.normal(size=scene.action_size))
+        assert cons.feasible(dq) == bool(np.all(cons.violation(dq) <= 1e-9))
