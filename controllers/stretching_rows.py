@@ -224,11 +224,42 @@ def strained_pairs(scene, points: np.ndarray, count: int) -> np.ndarray:
     if count > 0:
         strain = distance.pdist(points)
         strain *= top["inv_rho"]
-        best = np.argpartition(strain, len(strain) - count)[-count:] if count < len(strain) else \
-            np.arange(len(strain))
-        keys.append(top["pair_keys"][best])
+        keys.append(top["pair_keys"][_most_strained(strain, count)])
     keys = np.unique(np.concatenate(keys))
     return np.stack([keys // n, keys % n], axis=1)
+
+
+# Below this many pairs a partial sort of all of them is as cheap as the threshold of _most_strained.
+_SAMPLED_TOP_MIN = 2048
+# Every _SAMPLE_STRIDE-th strain sets _most_strained's threshold; at most _SAMPLED_TOP_MAX pairs may
+# pass it (else the full partial sort runs).
+_SAMPLE_STRIDE = 64
+_SAMPLED_TOP_MAX = 512
+
+
+def _most_strained(strain: np.ndarray, count: int) -> np.ndarray:
+    """Indices (count,) of the ``count`` largest of ``strain`` (L,), the set that
+    ``np.argpartition(strain, L - count)[-count:]`` gives (in another order: callers sort them).
+
+    With many pairs (a cloth: 40 000) a threshold from a sample, below the sample's ``count + 1``-th
+    largest and so below the whole array's, leaves a few candidates to sort instead of partitioning
+    everything. When the ``count``-th and ``count + 1``-th largest are equal (a tie at the cut) or
+    a strain is NaN, the set depends on how argpartition breaks the tie: it runs itself then.
+    """
+    n = len(strain)
+    if count >= n:
+        return np.arange(n)
+    if n >= _SAMPLED_TOP_MIN:
+        sample = strain[::_SAMPLE_STRIDE]
+        if len(sample) > count and not np.isnan(strain.max()):
+            cut = np.partition(sample, len(sample) - count - 1)[len(sample) - count - 1]
+            candidates = np.flatnonzero(strain >= cut)  # holds the count + 1 largest at least
+            if len(candidates) <= _SAMPLED_TOP_MAX:
+                order = np.argsort(strain[candidates])
+                values = strain[candidates[order[-count - 1 :]]]
+                if values[0] < values[1]:  # sorted: no tie at the cut, so the set is unique
+                    return candidates[order[-count:]]
+    return np.argpartition(strain, n - count)[-count:]
 
 
 def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,

@@ -8,7 +8,7 @@ import pytest
 from rollout_states import rollout_states
 
 from controllers.constraints import build_constraints
-from controllers.stretching_rows import StretchRowParams
+from controllers.stretching_rows import StretchRowParams, _most_strained
 
 TASKS = (("rope", "wrapping_cylinder"), ("cloth", "covering_two_cylinders"))
 
@@ -33,3 +33,19 @@ def test_feasible_is_every_violation_within_tol(domain, task):
         # On the boundary of the step bound: the comparison must use the same numbers.
         dq = scene.step_bound.clip(rng.normal(size=scene.action_size))
         assert cons.feasible(dq) == bool(np.all(cons.violation(dq) <= 1e-9))
+
+
+def test_most_strained_is_the_set_argpartition_picks():
+    rng = np.random.default_rng(1)
+    for trial in range(300):
+        n = int(rng.choice([10, 3000, 41616]))
+        strain = rng.uniform(0.5, 1.2, n)
+        if trial % 3 == 1:  # ties, also at the cut
+            strain = np.round(strain, 2)
+        if trial % 7 == 2:
+            strain[rng.integers(n, size=3)] = np.nan
+        if trial % 5 == 3:
+            strain[: n // 2] = 1.0  # a flat half: many pass any threshold
+        count = int(rng.integers(1, 8))
+        expected = np.sort(np.argpartition(strain, n - count)[-count:])
+        assert np.array_equal(np.sort(_most_strained(strain, count)), expected)
