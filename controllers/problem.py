@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.models import DirectionalRigidity, project_onto_obstacles
+from controllers.models import DirectionalRigidity
+from controllers.models.directional_rigidity import _project
 from dirigid_suite.transforms import quat_to_rot
 
 
@@ -30,20 +31,20 @@ class Problem:
     def __init__(self, scene, observation: dict, model: DirectionalRigidity):
         self.scene = scene
         points = np.asarray(observation["points"], float)
-        # One obstacle query per state, shared by the model, the constraints and the scoring.
-        self.distances = scene.obstacle_set.distances(points) if scene.obstacles else None
         self.state = model.prepare(
             points, scene.rest_geodesic, scene.grasped, observation["gripper_pos"],
             gripper_rotations(observation), obstacles=scene.obstacle_set if scene.obstacles else None,
-            distances=self.distances,
         )
+        # One obstacle query per state, shared by the model, the constraints and the scoring: the
+        # state's, built on the copy of the points prepare validated (the same numbers as the
+        # observation's, without a second check and copy of them).
+        self.distances = self.state.distances
         self.gripper_pos = np.asarray(observation["gripper_pos"], float)
         self.delta = np.asarray(observation["desired_delta"], float)
         self.weight = np.asarray(observation["desired_weight"], float)
         # Only weighted points enter the objective: predict all (cheap), project only those.
         self._active = np.flatnonzero(self.weight > 0)
         self._obstacles = self.state.obstacles
-        self._active_points = points[self._active]
         self._active_distances_ = None
         self.evals = 0
 
@@ -64,7 +65,9 @@ class Problem:
             return np.zeros(len(dqs))
         dps = self.state.predict_batch(dqs, project=False)[:, self._active]
         if self._obstacles is not None:
-            dps = project_onto_obstacles(self._active_points, dps, self._obstacles, distances=self._active_distances)
+            # project_onto_obstacles without its checks (the distances are of these points by
+            # construction) and without its copy (the gathered dps are a fresh array already).
+            dps = _project(self._active_distances, dps)
         err = self.delta[None, self._active] - dps
         return np.einsum("p,npk,npk->n", self.weight[self._active], err, err)
 
