@@ -222,6 +222,11 @@ class ObstacleSet:
         p, single = _as_points(points, "points")
         return self._pick([(index, g.signed_distance(p)) for index, g in self._groups], len(p), single)
 
+    def _signed_distance_checked(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`signed_distance` of points the caller made itself: finite (N, 3) float64, unchecked
+        (a model's obstacle projection asks this of its own intermediate points)."""
+        return self._pick([(index, g.signed_distance(points)) for index, g in self._groups], len(points), False)
+
     def segment_entry(
         self, starts: np.ndarray, ends: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -230,6 +235,10 @@ class ObstacleSet:
         """
         s, e, single = _as_segments(starts, ends)
         return self._pick([(index, g.segment_entry(s, e)) for index, g in self._groups], len(s), single)
+
+    def _segment_entry_checked(self, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`segment_entry` of segments the caller made itself: finite (N, 3) float64, unchecked."""
+        return self._pick([(index, g.segment_entry(starts, ends)) for index, g in self._groups], len(starts), False)
 
     def penetration(self, points: np.ndarray) -> np.ndarray:
         """(N, 3) world points -> depth (N,) inside the deepest obstacle, m; >= 0, and 0 outside all."""
