@@ -128,6 +128,20 @@ def _pattern(structure: tuple) -> np.ndarray:
     return np.vstack(rows)
 
 
+_CSC_TEMPLATES: dict = {}
+
+
+def _csc_template(rows: np.ndarray, indptr: np.ndarray, shape: tuple, key: tuple) -> sparse.csc_matrix:
+    """A CSC matrix of the pattern ``rows``, ``indptr`` (``shape``), built once per ``key`` (a size or
+    a constraint structure); the caller sets its ``data`` (nnz,) before use and clears it after."""
+    out = _CSC_TEMPLATES.get(key)
+    if out is None:
+        if len(_CSC_TEMPLATES) >= 64:  # bounded: structures are few per scene, but scenes change
+            _CSC_TEMPLATES.clear()
+        out = _CSC_TEMPLATES[key] = sparse.csc_matrix((np.zeros(len(rows)), rows, indptr), shape=shape)
+    return out
+
+
 class ConicQP:
     """``min 1/2 x' P x + q' x`` over the exact set of a :class:`ConstraintSet`, in ``x = dq / d_max``,
     on one Clarabel problem re-solved for new data.
@@ -203,9 +217,13 @@ class ConicQP:
         values = np.ravel(np.asarray(p, float)).take(self._p_flat)
         q = np.asarray(q, float)
         if self._solver is None:
-            pm = sparse.csc_matrix((values, self._p_rows, self._p_indptr), shape=(self.size, self.size))
-            am = sparse.csc_matrix((self._a_values, self._a_rows, self._a_indptr), shape=self._a_shape)
+            # The patterns' CSC matrices are built once per structure (SciPy's constructor checks
+            # them, 20 us each) and given this problem's values: Clarabel copies them at setup.
+            pm = _csc_template(self._p_rows, self._p_indptr, (self.size, self.size), ("P", self.size))
+            am = _csc_template(self._a_rows, self._a_indptr, self._a_shape, ("A", self.structure))
+            pm.data, am.data = values, self._a_values
             self._solver = clarabel.DefaultSolver(pm, q, am, self._b, self._cones, _settings(self.tol))
+            pm.data = am.data = None  # the shared templates keep no problem's values
         elif self._new_rows:
             self._solver.update(P=values, q=q, A=self._a_values, b=self._b)
         else:
