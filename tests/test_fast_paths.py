@@ -49,3 +49,28 @@ def test_most_strained_is_the_set_argpartition_picks():
         count = int(rng.integers(1, 8))
         expected = np.sort(np.argpartition(strain, n - count)[-count:])
         assert np.array_equal(np.sort(_most_strained(strain, count)), expected)
+
+
+def test_cylinder_distance_equals_the_stacked_box_formula():
+    from dirigid_suite.geometry import _primitives as prim
+
+    def stacked(p, size):  # the formula before _sd_box_core_2d: the two rows stacked
+        rho = np.sqrt(p[0] * p[0] + p[1] * p[1])
+        dist, direction = prim._sd_box_core(np.stack([rho - size[0], np.abs(p[2]) - size[1]]))
+        normal = np.empty_like(p)
+        normal[:2] = prim._unit_or(p[:2], rho, (1.0, 0.0)) * direction[0]
+        normal[2] = np.copysign(direction[1], p[2])
+        return dist, normal
+
+    rng = np.random.default_rng(2)
+    for trial in range(600):
+        m = int(rng.integers(1, 60))
+        p = rng.normal(size=(3, m)) * 0.1
+        size = np.array([[0.05], [0.1]]) if trial % 2 else np.abs(rng.normal(size=(2, m))) * 0.1
+        if trial % 3 == 0:  # on faces, rims and the axis: ties and zeros
+            p[2] = size[1] + rng.choice([0.0, 1e-17, -1e-17], size=m)
+            p[0] = np.round(size[0] * rng.choice([0.0, 1.0, 1.0000001], size=m), 3)
+            p[1] = 0.0
+        got, want = prim._sd_cylinder(p, size), stacked(p, size)
+        for a, b in zip(got, want, strict=True):
+            assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))

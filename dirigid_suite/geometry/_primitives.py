@@ -82,10 +82,28 @@ def _sd_box(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dist, np.copysign(direction, p)
 
 
+def _sd_box_core_2d(q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """:func:`_sd_box_core` of the two rows ``q0``, ``q1`` (M,) without stacking them: the same
+    operations row by row (a maximum of two rows is what its reduction computes), so the same numbers;
+    the direction comes as its two rows."""
+    inner = np.maximum(q0, q1)
+    face0, face1 = q0 == inner, q1 == inner
+    if np.count_nonzero(face0) + np.count_nonzero(face1) > len(q0):
+        face1 &= ~face0  # ties: keep the first face
+    outside = inner > 0.0
+    if np.count_nonzero(q0 > 0.0) + np.count_nonzero(q1 > 0.0) == np.count_nonzero(outside):
+        return inner, (face0, face1)
+    out0, out1 = np.maximum(q0, 0.0), np.maximum(q1, 0.0)
+    outer = np.sqrt(out0 * out0 + out1 * out1)
+    dist = np.where(outside, outer, inner)
+    scale = np.maximum(outer, _TINY)
+    return dist, (np.where(outside, out0 / scale, face0), np.where(outside, out1 / scale, face1))
+
+
 def _sd_cylinder(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # A cylinder is a 2D box in (distance from the axis, |z|).
     rho = np.sqrt(p[0] * p[0] + p[1] * p[1])
-    dist, direction = _sd_box_core(np.stack([rho - size[0], np.abs(p[2]) - size[1]]))
+    dist, direction = _sd_box_core_2d(rho - size[0], np.abs(p[2]) - size[1])
     normal = np.empty_like(p)
     normal[:2] = _unit_or(p[:2], rho, (1.0, 0.0)) * direction[0]
     normal[2] = np.copysign(direction[1], p[2])
