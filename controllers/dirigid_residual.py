@@ -169,21 +169,28 @@ def point_parameters(problem, observation: dict, scene, d_max: float, plane_rang
     st = problem.state
     num_p, num_g = st.theta.shape
     index = np.arange(num_p) if points is None else np.asarray(points, int)
-    pos = np.asarray(observation["points"], float)[index]
-    plane_n = np.zeros_like(pos)
-    plane_l = np.full(len(index), FAR)
-    if scene.obstacles and len(index):
+    num, o = len(index), 9 * num_g
+    # Each block is written into its columns of one array (the same numbers as stacking the blocks,
+    # without the intermediate arrays: this runs on every controller call).
+    q = np.empty((num, point_rows(num_g)))
+    per_gripper = q[:, :o].reshape(num, num_g, 9)  # a view: the rows' first 9G columns, per gripper
+    theta = st.theta[index]
+    np.multiply(theta, st.beta[index], out=per_gripper[..., 0])
+    per_gripper[..., 1] = st.alpha_gain[index]
+    np.multiply(theta, st.w_r[index], out=per_gripper[..., 2])
+    per_gripper[..., 3:6] = st.d_unit[index]
+    per_gripper[..., 6:9] = st.r[index]
+    plane_n, plane_l = q[:, o : o + 3], q[:, o + 3]
+    plane_n[...] = 0.0
+    plane_l[...] = FAR
+    if scene.obstacles and num:
         if getattr(problem, "distances", None) is not None:
             dist, normal = problem.distances.dist[index], problem.distances.normal[index]
         else:
-            dist, normal, _ = scene.obstacle_set.signed_distance(pos)
+            dist, normal, _ = scene.obstacle_set.signed_distance(np.asarray(observation["points"], float)[index])
         near = dist < plane_range * d_max
         plane_n[near] = normal[near]
         plane_l[near] = np.maximum(dist[near], 0.0)
-    theta = st.theta[index]
-    per_gripper = np.concatenate(
-        [(theta * st.beta[index])[..., None], st.alpha_gain[index, :, None], (theta * st.w_r[index])[..., None],
-         st.d_unit[index], st.r[index]], axis=2,
-    ).reshape(len(index), 9 * num_g)
-    q = np.hstack([per_gripper, plane_n, plane_l[:, None], problem.delta[index], problem.weight[index, None]])
+    q[:, o + 4 : o + 7] = problem.delta[index]
+    q[:, o + 7] = problem.weight[index]
     return q, index

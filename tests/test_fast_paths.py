@@ -74,3 +74,27 @@ def test_cylinder_distance_equals_the_stacked_box_formula():
         got, want = prim._sd_cylinder(p, size), stacked(p, size)
         for a, b in zip(got, want, strict=True):
             assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_point_parameters_equal_the_stacked_blocks(domain, task):
+    from controllers.dirigid_residual import FAR, point_parameters
+    from controllers.models import DirectionalRigidity
+    from controllers.problem import Problem
+
+    scene, observations = rollout_states(domain, task)
+    for obs in observations:
+        problem = Problem(scene, obs, DirectionalRigidity())
+        st, d_max = problem.state, scene.d_max
+        for index in (None, np.flatnonzero(problem.weight > 0), np.arange(0, scene.num_points, 3)):
+            q, idx = point_parameters(problem, obs, scene, d_max, 3.0, index)
+            theta = st.theta[idx]
+            dist, normal = problem.distances.dist[idx], problem.distances.normal[idx]
+            near = dist < 3.0 * d_max
+            plane_n = np.where(near[:, None], normal, 0.0)
+            plane_l = np.where(near, np.maximum(dist, 0.0), FAR)
+            per_gripper = np.concatenate(
+                [(theta * st.beta[idx])[..., None], st.alpha_gain[idx, :, None], (theta * st.w_r[idx])[..., None],
+                 st.d_unit[idx], st.r[idx]], axis=2).reshape(len(idx), -1)
+            want = np.hstack([per_gripper, plane_n, plane_l[:, None], problem.delta[idx], problem.weight[idx, None]])
+            assert np.array_equal(q, want)

@@ -28,11 +28,19 @@ LocalDistance = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]
 # of a cylinder, the diagonal planes inside a box) one of the valid normals is returned.
 
 
+# The fallback directions of _unit_or as (K, 1) columns, made once per tuple (a handful of them).
+_FALLBACKS: dict[tuple[float, ...], np.ndarray] = {}
+
+
 def _unit_or(v: np.ndarray, norm: np.ndarray, fallback: tuple[float, ...]) -> np.ndarray:
     """Columns of v (K, M) divided by norm (M,), or ``fallback`` (K,) where norm is 0 (where any
     direction is valid)."""
+    column = _FALLBACKS.get(fallback)
+    if column is None:
+        column = _FALLBACKS[fallback] = np.array(fallback)[:, None]
+        column.flags.writeable = False
     ok = norm > 0.0
-    return np.where(ok, v / np.where(ok, norm, 1.0), np.array(fallback)[:, None])
+    return np.where(ok, v / np.where(ok, norm, 1.0), column)
 
 
 def _sd_halfspace(p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
