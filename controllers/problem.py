@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.models import DirectionalRigidity
-from controllers.models.directional_rigidity import _project
+from controllers.models import DirectionalRigidity, project_onto_obstacles
 from dirigid_suite.transforms import quat_to_rot
 
 
@@ -65,9 +64,8 @@ class Problem:
             return np.zeros(len(dqs))
         dps = self.state.predict_batch(dqs, project=False)[:, self._active]
         if self._obstacles is not None:
-            # project_onto_obstacles without its checks (the distances are of these points by
-            # construction) and without its copy (the gathered dps are a fresh array already).
-            dps = _project(self._active_distances, dps)
+            distances = self._active_distances
+            dps = project_onto_obstacles(distances.points, dps, self._obstacles, distances=distances)
         err = self.delta[None, self._active] - dps
         return np.einsum("p,npk,npk->n", self.weight[self._active], err, err)
 
