@@ -54,7 +54,7 @@ def conic_rows(cons: ConstraintSet, tighten: float = 1e-9) -> tuple[np.ndarray, 
     """
     d = cons.d_max
     n = 6 * cons.num_grippers
-    blocks_a, blocks_b, cones = [], [], []
+    cones = []
     a_lin, b_lin = cons.linear_rows()
     halves = [k for k in cons.cones if k.cos_half <= 0.0]  # half-angle 90 degrees: u . v >= 0
     if halves:
@@ -62,25 +62,32 @@ def conic_rows(cons: ConstraintSet, tighten: float = 1e-9) -> tuple[np.ndarray, 
         for r, k in enumerate(halves):
             rows[r, 6 * k.gripper : 6 * k.gripper + 6] = k.axis @ k.motion_map
         a_lin, b_lin = np.vstack([a_lin, rows]), np.concatenate([b_lin, np.zeros(len(halves))])
-    if len(b_lin):
-        # a . dq >= b + t  <=>  s = a . x - (b + t) / d >= 0
-        blocks_a.append(-a_lin)
-        blocks_b.append(-(b_lin + tighten) / d)
-        cones.append(clarabel.NonnegativeConeT(len(b_lin)))
+    socs = [k for k in cons.cones if k.cos_half > 0.0]
     step_a, step_b, step_cones = _step_rows(cons.num_grippers, cons.step, tighten)
-    blocks_a.append(step_a)
-    blocks_b.append(step_b)
+    # The blocks are written into one array and scaled by d in place (d * x is x * d, bit for bit):
+    # the numbers of stacking the blocks and scaling the stack, without the intermediate arrays.
+    num_lin = len(b_lin)
+    a = np.zeros((num_lin + len(step_b) + 4 * len(socs), n))
+    b = np.zeros(len(a))
+    if num_lin:
+        # a . dq >= b + t  <=>  s = a . x - (b + t) / d >= 0
+        np.negative(a_lin, out=a[:num_lin])
+        b[:num_lin] = -(b_lin + tighten) / d
+        cones.append(clarabel.NonnegativeConeT(num_lin))
+    o = num_lin + len(step_b)
+    a[num_lin:o], b[num_lin:o] = step_a, step_b
     cones += step_cones
-    for k in cons.cones:
-        if k.cos_half <= 0.0:
-            continue
+    for k in socs:
         # [u . v ; c' v] in SOC, c' = c (1 + 1e-6): slightly inside the exact cone, zero still in it.
         m = np.zeros((3, n))
         m[:, 6 * k.gripper : 6 * k.gripper + 6] = k.motion_map
-        blocks_a.append(np.vstack([-(k.axis @ m)[None], -k.cos_half * (1.0 + 1e-6) * m]))
-        blocks_b.append(np.zeros(4))
+        a[o] = -(k.axis @ m)
+        np.multiply(-k.cos_half * (1.0 + 1e-6), m, out=a[o + 1 : o + 4])
+        o += 4
         cones.append(clarabel.SecondOrderConeT(4))
-    return d * np.vstack(blocks_a), d * np.concatenate(blocks_b), cones
+    a *= d
+    b *= d
+    return a, b, cones
 
 
 @functools.lru_cache(maxsize=16)

@@ -98,3 +98,71 @@ def test_point_parameters_equal_the_stacked_blocks(domain, task):
                  st.d_unit[idx], st.r[idx]], axis=2).reshape(len(idx), -1)
             want = np.hstack([per_gripper, plane_n, plane_l[:, None], problem.delta[idx], problem.weight[idx, None]])
             assert np.array_equal(q, want)
+
+
+def _stacked_conic_rows(cons, tighten):
+    """controllers.conic.conic_rows as it was first written: blocks stacked, then scaled."""
+    import clarabel
+
+    from controllers.conic import _step_rows
+
+    d, n = cons.d_max, 6 * cons.num_grippers
+    a_lin, b_lin = cons.linear_rows()
+    blocks_a, blocks_b, cones = [-a_lin], [-(b_lin + tighten) / d], [clarabel.NonnegativeConeT(len(b_lin))]
+    step_a, step_b, step_cones = _step_rows(cons.num_grippers, cons.step, tighten)
+    blocks_a.append(step_a)
+    blocks_b.append(step_b)
+    cones += step_cones
+    for k in cons.cones:
+        m = np.zeros((3, n))
+        m[:, 6 * k.gripper : 6 * k.gripper + 6] = k.motion_map
+        blocks_a.append(np.vstack([-(k.axis @ m)[None], -k.cos_half * (1.0 + 1e-6) * m]))
+        blocks_b.append(np.zeros(4))
+        cones.append(clarabel.SecondOrderConeT(4))
+    return d * np.vstack(blocks_a), d * np.concatenate(blocks_b), cones
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_conic_rows_equal_the_stacked_blocks(domain, task):
+    from controllers.conic import conic_rows
+
+    for _, cons in _constraint_sets(domain, task):
+        for tighten in (1e-9, 0.0):
+            got, want = conic_rows(cons, tighten), _stacked_conic_rows(cons, tighten)
+            for x, y in zip(got[:2], want[:2], strict=True):
+                assert np.array_equal(x, y) and np.array_equal(np.signbit(x), np.signbit(y))
+            assert [repr(c) for c in got[2]] == [repr(c) for c in want[2]]
+
+
+def _gathered_lower_bound(bounds, points):
+    """StackedBounds.lower_bound as first written: the round obstacles gathered by index."""
+    local = bounds.rot_rows @ points.T
+    local -= bounds.origin
+    by_obstacle = local.reshape(bounds.count, 3, -1)
+    if bounds.round.size:
+        xy = by_obstacle[:, :2] if bounds.round.size == bounds.count else by_obstacle[bounds.round, :2]
+        axial = np.sqrt(np.einsum("kcn,kcn->kn", xy, xy)) - bounds.radius
+    excess = np.where(bounds.use_abs, np.abs(local), local) - bounds.ext
+    bound = excess.reshape(bounds.count, 3, -1).max(axis=1)
+    if bounds.round.size:
+        bound[bounds.round] = np.maximum(bound[bounds.round], axial)
+    return bound
+
+
+def test_stacked_lower_bound_equals_the_gathered_formula():
+    from dirigid_suite.geometry import Obstacle
+    from dirigid_suite.geometry._groups import StackedBounds
+
+    rng = np.random.default_rng(3)
+    sizes = {"box": 3, "cylinder": 2, "capsule": 2, "sphere": 1, "halfspace": 0}
+    for trial in range(300):
+        obstacles = []
+        for k in range(int(rng.integers(1, 5))):
+            kind = str(rng.choice(list(sizes)))
+            quat = rng.normal(size=4) if trial % 2 else np.array([1.0, 0.0, 0.0, 0.0])
+            obstacles.append(Obstacle(f"o{k}", kind, tuple(rng.normal(size=3) * 0.3),
+                                      tuple(rng.uniform(0.02, 0.3, sizes[kind])), tuple(quat / np.linalg.norm(quat))))
+        bounds = StackedBounds(obstacles, float(rng.uniform(0.0, 0.01)), 1e-9)
+        points = rng.normal(size=(int(rng.integers(1, 300)), 3)) * 0.4
+        got, want = bounds.lower_bound(points)[0], _gathered_lower_bound(bounds, points)
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
