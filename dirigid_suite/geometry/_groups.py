@@ -150,6 +150,10 @@ class StackedBounds:
         self.use_abs = np.array(mask, dtype=bool).reshape(-1, 1)
         self.all_abs = bool(self.use_abs.all())
         self.round = np.array([k for k, o in enumerate(obstacles) if o.kind in ("cylinder", "capsule", "sphere")])
+        # The round obstacles as a slice when they are consecutive (the usual scene: one pole or two
+        # cylinders listed together): views instead of gathers in lower_bound.
+        consecutive = self.round.size and np.array_equal(self.round, np.arange(self.round[0], self.round[-1] + 1))
+        self.round_slice = slice(int(self.round[0]), int(self.round[-1]) + 1) if consecutive else None
         self.radius = np.array([obstacles[k].size[0] + inflate + margin for k in self.round], dtype=float)[:, None]
 
     def lower_bound(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +168,9 @@ class StackedBounds:
         local -= self.origin
         if self.round.size:
             by_obstacle = local.reshape(self.count, 3, -1)
-            xy = by_obstacle[:, :2] if self.round.size == self.count else by_obstacle[self.round, :2]
+            # (A set unpickled from an older version has no round_slice: the gathers then.)
+            consecutive = getattr(self, "round_slice", None)
+            xy = by_obstacle[self.round if consecutive is None else consecutive, :2]
             axial = np.sqrt(np.einsum("kcn,kcn->kn", xy, xy))
             axial -= self.radius
         if self.all_abs:
@@ -175,8 +181,8 @@ class StackedBounds:
         excess -= self.ext
         bound = excess.reshape(self.count, 3, -1).max(axis=1)
         if self.round.size:
-            if self.round.size == self.count:
-                np.maximum(bound, axial, out=bound)
+            if consecutive is not None:  # in place on a view (all of them, or some consecutive)
+                np.maximum(bound[consecutive], axial, out=bound[consecutive])
             else:
                 bound[self.round] = np.maximum(bound[self.round], axial)
         return bound, local
