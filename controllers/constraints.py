@@ -194,12 +194,24 @@ class ConstraintSet:
 
     def relaxations(self):
         """``(status, set)`` from the full set to the safety rows alone, in the order a controller
-        falls back when a set is empty: the stretching rows at "no predicted growth" (no row asks
-        for shortening), then only the rows that were asking for it (at no growth), then the
-        paper's cones alone, then those rows without cones, last step bound and collision only.
-        Every set but the full one admits ``dq = 0`` unless a collision row asks to back off."""
+        falls back when a set is empty: first the stretching rows without the paper's cones (the
+        rows measure the stretch the cones only restrict the direction of), then the rows at "no
+        predicted growth" (no row asks for shortening), then only the rows that were asking for it
+        (at no growth), then the paper's cones alone, then those rows without cones, last step bound
+        and collision only. Every set after the second admits ``dq = 0`` unless a collision row
+        asks to back off.
+
+        The rows without cones come first because, measured (an unseen cloth carried past two poles,
+        seed 1, step 115 on): a gripper within ``l_c`` of a pole had to back off where its cones
+        forbade it, the old order fell to "cones relaxed, growing rows at no growth", which pulled
+        at the full step (gamma 1.17 -> 1.24), and then to "rows at no growth" with the cones, whose
+        only answer was no motion for the last 130 steps with gamma above 1.2. The rows alone were
+        feasible at every one of those steps; with them first the run never exceeded 1.18.
+        """
         yield "ok", self
         st = self.stretch
+        if st is not None and len(st.rhs) and self.cones:
+            yield "cones relaxed, stretching rows kept", dataclasses.replace(self, cones=())
         if st is not None and len(st.rhs):
             yield "stretching rows at no predicted growth", dataclasses.replace(
                 self, stretch=dataclasses.replace(st, rhs=np.minimum(st.rhs, 0.0)))
