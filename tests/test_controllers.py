@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from rollout_states import rollout_states
@@ -9,6 +11,7 @@ from rollout_states import rollout_states
 import controllers
 import dirigid_suite
 from controllers.benchmark import stretching_correction
+from controllers.conic import solve_qp
 from controllers.constraints import build_constraints, circumscribed_pyramid, inscribed_pyramid
 from controllers.models import DirectionalRigidity
 from controllers.problem import Problem
@@ -56,7 +59,16 @@ def test_every_command_satisfies_the_exact_constraints(case):
                 cons = build_constraints(scene, o, L_C, S_S)
                 assert np.all(np.isfinite(dq))
                 assert len(cons.cones) == (2 * cone_on if scene.num_grippers == 2 else 0)
-                if "cones relaxed" in ctrl.last_info.status:
+                status = ctrl.last_info.status
+                if status == "cones relaxed, stretching rows kept":
+                    # The stretching rows as asked and the cones admit nothing together (the exact
+                    # conic set: an outer polyhedron of it may not be empty): then the rows and the
+                    # safety rows must hold.
+                    full = build_constraints(scene, o, L_C, S_S, stretching=ctrl.config.stretch_params())
+                    n = 6 * scene.num_grippers
+                    assert solve_qp(np.eye(n), np.zeros(n), full)[1] == "infeasible"
+                    cons = dataclasses.replace(full, cones=())
+                elif "cones relaxed" in status:
                     # Only when no command satisfies everything: the safety rows must still hold.
                     assert outer_infeasible(cons)
                     cons = cons.without_cones()

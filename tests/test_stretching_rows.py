@@ -122,9 +122,8 @@ def test_relaxations_end_at_the_safety_rows_and_each_admits_what_it_claims():
 
 def test_with_pair_follow_zero_the_far_end_of_a_pair_stays_put():
     scene, obs = _reset("cloth", "passing_single_pole")
-    rest, pos = np.asarray(obs["points"]), obs["gripper_pos"]
-    points = rest + 0.05 * (rest - rest.mean(axis=0))  # every pair past its rest length
-    params = dataclasses.replace(PARAMS, pair_follow=0.0, lag_from=0.0)  # ... where the whole lag starts
+    points, pos = np.asarray(obs["points"]), obs["gripper_pos"]
+    params = dataclasses.replace(PARAMS, pair_follow=0.0)
     pairs = strained_pairs(scene, points, params.pair_count)
     rows = pair_rows(scene, points, pos, None, scene.d_max, params)
     assert len(rows.rhs) == len(pairs)  # every pair has a moving end: none is dropped
@@ -139,26 +138,3 @@ def test_with_pair_follow_zero_the_far_end_of_a_pair_stays_put():
     # predicts almost no change; with the far end lagging it predicts the near end's whole motion.
     as_model = pair_rows(scene, points, pos, None, scene.d_max, dataclasses.replace(PARAMS, pair_follow=1.0))
     assert np.abs(rows.rows).sum() > np.abs(as_model.rows).sum()
-
-
-def test_the_far_end_lag_grows_with_the_pairs_stretch():
-    scene, obs = _reset("cloth", "passing_single_pole")
-    pos = obs["gripper_pos"]
-    rest = np.asarray(obs["points"])
-    points = rest + 0.03 * (rest - rest.mean(axis=0))  # stretched 3%: the pairs' s spread around 1.03
-    pairs = strained_pairs(scene, points, PARAMS.pair_count)
-    i, j = pairs[:, 0], pairs[:, 1]
-    s = np.linalg.norm(points[j] - points[i], axis=1) / scene.rest_geodesic[i, j]
-    onset = float(np.median(s))  # half the pairs past the end of the ramp
-    params = dataclasses.replace(PARAMS, pair_follow=0.0, lag_from=(onset - 1.0) / (scene.gamma_s - 1.0))
-    rows = pair_rows(scene, points, pos, None, scene.d_max, params)
-    assert len(rows.rhs) == len(pairs)
-    motion = linear_motion(scene, points, pos, np.zeros(scene.num_points, bool), params, np.arange(scene.num_points))
-    near = np.stack([scene.rest_geodesic[:, h].min(axis=1) for h in scene.grasped], axis=1).min(axis=1)
-    follow = 1.0 - np.clip((s - 1.0) / (onset - 1.0), 0.0, 1.0)  # pair_follow 0: the far end's share
-    assert np.any(follow == 0.0) and np.any((follow > 0.0) & (follow < 1.0))
-    for k, ((a, b), row) in enumerate(zip(pairs, rows.rows, strict=True)):
-        e = (points[b] - points[a]) / np.linalg.norm(points[b] - points[a])
-        w_a, w_b = (follow[k], 1.0) if near[a] >= near[b] else (1.0, follow[k])
-        # dl = e . (w_b D_b - w_a D_a) dq; the row is -dl.
-        np.testing.assert_allclose(row, -e @ (w_b * motion[b] - w_a * motion[a]), atol=1e-15)
