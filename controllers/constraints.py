@@ -114,50 +114,29 @@ class ConstraintSet:
     def violation(self, dq: np.ndarray) -> np.ndarray:
         """(2G + G + links + cones,) non-negative violations of every exact constraint (0 = satisfied):
         step norms, rotation bounds, collision rows, link rows, cones."""
-        return np.concatenate(list(self._violations(dq)))
+        return np.maximum(np.concatenate(list(self._margins(dq))), 0.0)
 
-    def _violations(self, dq: np.ndarray):
-        """The parts of :meth:`violation`, in its order, one at a time: (2G,) step and rotation,
-        (G + links + rows,) linear rows, (cones,) cones."""
+    def _margins(self, dq: np.ndarray):
+        """The constraints' signed excesses (> 0: violated), in :meth:`violation`'s order, one part
+        at a time: (2G,) step norms and rotations, (G + links + rows,) linear rows, (cones,) cones."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        yield self.step.violation(c)
-        coll = np.maximum(self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3]), 0.0)
+        step = self.step
+        # vector_norms is StepBound.rotations' np.linalg.norm formula, bit for bit, for less dispatch.
+        yield np.concatenate([step.norms(c) - step.d_max, vector_norms(c[:, 3:], axis=1) - step.max_rotation])
+        rows = self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3])
         extra = self._extra
-        if extra is not None:
-            coll = np.concatenate([coll, np.maximum(extra[1] - extra[0] @ c.ravel(), 0.0)])
-        yield coll
-        cone = []
-        for k in self.cones:
-            v = k.motion_map @ c[k.gripper]
-            # math.sqrt(v @ v) is np.linalg.norm(v) of a vector, bit for bit, without its overhead.
-            cone.append(max(k.cos_half * math.sqrt(v @ v) - k.axis @ v, 0.0))
-        yield np.asarray(cone, float)
+        yield rows if extra is None else np.concatenate([rows, extra[1] - extra[0] @ c.ravel()])
+        # math.sqrt(v @ v) is np.linalg.norm(v) of a vector, bit for bit, without its overhead.
+        yield np.array([k.cos_half * math.sqrt(v @ v) - k.axis @ v
+                        for k in self.cones for v in (k.motion_map @ c[k.gripper],)], float)
 
     def feasible(self, dq: np.ndarray, tol: float = 1e-9) -> bool:
         """Whether every violation is at most ``tol``: the parts of :meth:`violation` in turn, stopping
         at the first that fails (most infeasible commands break a step bound or a linear row).
-
-        ``max(x, 0) <= tol`` for every ``x`` of a part is ``max_k x_k <= tol`` when ``tol >= 0`` (NaN
-        fails both), so each part is tested on the largest of the same numbers :meth:`violation`
-        computes, without the clipping and concatenation (a call costs a few NumPy calls fewer; it
-        runs several times per controller call)."""
-        if not tol >= 0.0:
-            return all(bool(np.all(part <= tol)) for part in self._violations(dq))
-        c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        step = self.step
-        # StepBound.violation's numbers: its norms, and np.linalg.norm's formula for the rotations.
-        if not float((step.norms(c) - step.d_max).max()) <= tol:
-            return False
-        if not float((vector_norms(c[:, 3:], axis=1) - step.max_rotation).max()) <= tol:
-            return False
-        if not float((self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3])).max()) <= tol:
-            return False
-        extra = self._extra
-        if extra is not None and not float((extra[1] - extra[0] @ c.ravel()).max()) <= tol:
-            return False
-        for k in self.cones:
-            v = k.motion_map @ c[k.gripper]
-            if not k.cos_half * math.sqrt(v @ v) - k.axis @ v <= tol:  # as in _violations
+        ``max(x, 0) <= tol`` is ``x <= tol`` for ``tol >= 0`` and never holds for ``tol < 0`` (NaN
+        fails both), so a part is tested on its largest margin, without clipping it."""
+        for part in self._margins(dq):
+            if part.size and not (tol >= 0.0 and float(part.max()) <= tol):
                 return False
         return True
 

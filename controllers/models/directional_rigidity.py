@@ -121,7 +121,7 @@ def _entries(obstacles: ObstacleSet, starts: np.ndarray, v: np.ndarray):
     """First entry of segments ``starts -> starts + v`` ``(M, 3)``: lam, normal, n . v, entering."""
     # Unchecked: the slides are finite float64 arrays made by _project (a non-finite motion is never
     # touched, so it never gets here).
-    lam, n, _ = obstacles._segment_entry_checked(starts, starts + v)
+    lam, n, _ = obstacles.segment_entry_unchecked(starts, starts + v)
     ndot = np.einsum("ij,ij->i", n, v)
     vnorm = np.sqrt(np.einsum("ij,ij->i", v, v))
     hit = (lam < 1.0) & (ndot < -_INWARD_TOL * vnorm)
@@ -135,7 +135,7 @@ def _slide(obstacles: ObstacleSet, start, v, lam, n, ndot):
     depth = np.full(lam.shape, _LIFT)
     inside = lam == 0.0  # in contact or penetrating already: lift the query out of the obstacle
     if inside.any():
-        depth[inside] += np.maximum(-obstacles._signed_distance_checked(base[inside])[0], 0.0)
+        depth[inside] += np.maximum(-obstacles.signed_distance_unchecked(base[inside])[0], 0.0)
     return base, rest, n * depth[:, None]
 
 

@@ -220,12 +220,15 @@ class ObstacleSet:
         An empty set gives dist = +inf, normal = 0 and index = -1.
         """
         p, single = _as_points(points, "points")
-        return self._pick([(index, g.signed_distance(p)) for index, g in self._groups], len(p), single)
+        return self._pick_signed_distance(p, single)
 
-    def _signed_distance_checked(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`signed_distance` of points the caller made itself: finite (N, 3) float64, unchecked
-        (a model's obstacle projection asks this of its own intermediate points)."""
-        return self._pick([(index, g.signed_distance(points)) for index, g in self._groups], len(points), False)
+    def signed_distance_unchecked(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`signed_distance` of points the caller made itself, finite (N, 3) float64, without
+        re-checking them (a model's obstacle projection asks this of its own intermediate points)."""
+        return self._pick_signed_distance(points, False)
+
+    def _pick_signed_distance(self, p: np.ndarray, single: bool):
+        return self._pick([(index, g.signed_distance(p)) for index, g in self._groups], len(p), single)
 
     def segment_entry(
         self, starts: np.ndarray, ends: np.ndarray
@@ -234,11 +237,16 @@ class ObstacleSet:
         entry (see :func:`segment_entry`). Where no obstacle is entered: inf, 0 and -1.
         """
         s, e, single = _as_segments(starts, ends)
-        return self._pick([(index, g.segment_entry(s, e)) for index, g in self._groups], len(s), single)
+        return self._pick_segment_entry(s, e, single)
 
-    def _segment_entry_checked(self, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`segment_entry` of segments the caller made itself: finite (N, 3) float64, unchecked."""
-        return self._pick([(index, g.segment_entry(starts, ends)) for index, g in self._groups], len(starts), False)
+    def segment_entry_unchecked(
+        self, starts: np.ndarray, ends: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`segment_entry` of segments the caller made itself, finite (N, 3) float64, unchecked."""
+        return self._pick_segment_entry(starts, ends, False)
+
+    def _pick_segment_entry(self, s: np.ndarray, e: np.ndarray, single: bool):
+        return self._pick([(index, g.segment_entry(s, e)) for index, g in self._groups], len(s), single)
 
     def penetration(self, points: np.ndarray) -> np.ndarray:
         """(N, 3) world points -> depth (N,) inside the deepest obstacle, m; >= 0, and 0 outside all."""
