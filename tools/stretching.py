@@ -12,7 +12,8 @@ Writes ``stretching.json`` and ``stretching_rope.png``, ``stretching_cloth.png``
 With ``--scenes extra`` (scenes of dirigid_suite/experiments/extra_scenes.py), ``--scenes acceptance``
 (the four control tasks, seeds 0-9, benchmark / dirigid / dirigid cone-only) or ``--scenes robust``
 (dirigid with each stretching-row gain or margin moved 25% either way): full episodes in worker
-processes, ``episodes.jsonl`` (resumable) and ``summary.txt`` in the output folder.
+processes, ``episodes.jsonl`` (resumable) and ``summary.txt`` (the table and each acceptance line
+judged: :mod:`dirigid_suite.experiments.stretching_verdicts`) in the output folder.
 
     python tools/stretching.py --scenes extra --out results/extra [--seeds 0,1] [--workers 2] [--quiet]
 
@@ -43,7 +44,7 @@ def main(argv=None) -> int:
     args = study.parse_args(rest)
     seeds = None if args.seeds is None else tuple(int(s) for s in args.seeds.split(","))
     return run_tool(args, lambda: stretching_study.study(known.scenes, args.out, seeds, args.workers),
-                    stretching_study.summary_table, f"episodes.jsonl and summary.txt in {args.out}")
+                    stretching_study.study_report, f"episodes.jsonl and summary.txt in {args.out}")
 
 
 if __name__ == "__main__":

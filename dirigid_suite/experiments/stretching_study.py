@@ -25,6 +25,7 @@ from dirigid_suite.experiments import progress
 from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
 from dirigid_suite.experiments.io import append_json_line
 from dirigid_suite.experiments.paper_common import load_task
+from dirigid_suite.experiments.stretching_verdicts import mean_and_se, verdict_table
 from dirigid_suite.rollout import run_episode
 
 STUDY_TASKS = dirigid_suite.STRETCHING
@@ -134,9 +135,11 @@ def acceptance_episodes(seeds=range(10), tasks=STUDY_TASKS + OTHER_TASKS) -> lis
 
 
 def robustness_episodes(seeds=range(10), tasks=STUDY_TASKS, spread: float = 0.25) -> list[Episode]:
-    """dirigid with each stretching-row gain or margin moved ``spread`` either way."""
+    """dirigid with each stretching-row gain or margin moved ``spread`` either way, and the cone-only
+    controller on the same seeds (the error lines' reference)."""
     defaults = controllers.make("dirigid").config
-    eps = []
+    eps = [Episode(f"{d}.{t}", CONTROLLERS[2][0], "dirigid", tuple(sorted(CONTROLLERS[2][1])), s)
+           for d, t in tasks for s in seeds]
     for name in ROBUST_PARAMS:
         for sign in (-1, 1):
             default = getattr(defaults, name)
@@ -155,12 +158,13 @@ def extra_episodes(seeds=(0, 1)) -> list[Episode]:
 
 def summary_table(records: list[dict]) -> str:
     """Per scene and controller: seeds, torn runs, max gamma (range), share of steps above
-    gamma_s + 0.02 (worst), mean final and start error, worst penetration, mean ms, reversals."""
+    gamma_s + 0.02 (worst), mean start error, mean final error with its standard error over the
+    seeds, worst penetration, mean ms, reversals."""
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in records:
         groups.setdefault((r["scene"], r["label"]), []).append(r)
     head = (f"{'scene':<30} {'controller':<34} {'n':>2} {'torn':>4} {'max gamma':>13} {'above%':>6} "
-            f"{'err start':>9} {'err final':>9} {'pen mm':>6} {'ms':>6} {'rev%':>5}")
+            f"{'err start':>9} {'err final (+- se)':>16} {'pen mm':>6} {'ms':>6} {'rev%':>5}")
     lines = [head]
     for (scene, label), rs in groups.items():
         g = [r["max_gamma"] for r in rs]
@@ -168,10 +172,15 @@ def summary_table(records: list[dict]) -> str:
         lines.append(
             f"{scene:<30} {label:<34} {len(rs):>2} {sum(r['torn'] for r in rs):>4} "
             f"{min(g):>6.3f}-{max(g):<6.3f} {above:>6.1f} {np.mean([r['start_error'] for r in rs]):>9.2f} "
-            f"{np.mean([r['final_error'] for r in rs]):>9.2f} {max(r['max_penetration_mm'] for r in rs):>6.1f} "
+            f"{_mean_se(rs, 'final_error'):>16} {max(r['max_penetration_mm'] for r in rs):>6.1f} "
             f"{np.mean([r['mean_solve_ms'] for r in rs]):>6.2f} "
             f"{100 * max(r['reversal_share'] for r in rs):>5.1f}")
     return "\n".join(lines)
+
+
+def _mean_se(rs: list[dict], key: str) -> str:
+    mean, se = mean_and_se([r[key] for r in rs])
+    return f"{mean:.4g} +- {se:.2g}"
 
 
 STUDIES = {"acceptance": acceptance_episodes, "robust": robustness_episodes, "extra": extra_episodes}
@@ -183,6 +192,11 @@ def study(name: str, out, seeds=None, workers: int = 2) -> list[dict]:
     make = STUDIES[name]
     episodes = make() if seeds is None else make(seeds=seeds)
     records = run_all(episodes, workers=workers, out=pathlib.Path(out))
-    table = summary_table(records)
-    (pathlib.Path(out) / "summary.txt").write_text(table + "\n")
+    (pathlib.Path(out) / "summary.txt").write_text(study_report(records) + "\n")
     return records
+
+
+def study_report(records: list[dict]) -> str:
+    """:func:`summary_table` and the acceptance verdicts of the records
+    (:mod:`dirigid_suite.experiments.stretching_verdicts`)."""
+    return summary_table(records) + "\n\n" + verdict_table(records)
