@@ -23,7 +23,14 @@ shortening before none, brought the rope's full-step reversals back to 93% and t
 mean final error to 24.0 (20.2), though the pole's fell to 15.9 (18.1). The zig path's match error
 flips between two values near the goal (0.11 <-> 0.13 m as targets cross their cover distance),
 which holds the bound near its floor there: its mean final error is 0.07 m against the cone-only
-controller's 0.04.
+controller's 0.04. Two rules aimed at that did not change it (zig path, seeds 0-9, mean final
+error): judging the sum of each target's gap beyond its cover distance, the task error without
+its jumps, 0.07 m (0.10 m with the pair rows' lag ramped with stretch); no judging, and the whole
+bound, once the task error is below the task's success threshold, 0.07 m with 20% of steps
+reversing at full step. Without the trust region the zig path ends at 0.060 m, and with the
+cone-only controller plus the trust region at 0.112 m: the zig path's last centimetres need both
+the bound and the freedom the rows take away, while the trust region is what keeps
+rope.wrapping_cylinder from swinging at full step on 96% of its steps.
 """
 
 from __future__ import annotations
