@@ -120,9 +120,7 @@ class ConstraintSet:
         """The constraints' signed excesses (> 0: violated), in :meth:`violation`'s order, one part
         at a time: (2G,) step norms and rotations, (G + links + rows,) linear rows, (cones,) cones."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        step = self.step
-        # vector_norms is StepBound.rotations' np.linalg.norm formula, bit for bit, for less dispatch.
-        yield np.concatenate([step.norms(c) - step.d_max, vector_norms(c[:, 3:], axis=1) - step.max_rotation])
+        yield self.step.margins(c)
         rows = self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3])
         extra = self._extra
         yield rows if extra is None else np.concatenate([rows, extra[1] - extra[0] @ c.ravel()])
@@ -144,8 +142,7 @@ class ConstraintSet:
         """Names of the constraints active (tight within ``tol``) at ``dq``."""
         c = np.asarray(dq, float).reshape(self.num_grippers, 6)
         # Compared as Python floats: the per-gripper tests read scalars, cheaper from lists.
-        # vector_norms is StepBound.rotations' np.linalg.norm formula, bit for bit, for less dispatch.
-        norms, rots = self.step.norms(c).tolist(), vector_norms(c[:, 3:], axis=1).tolist()
+        norms, rots = self.step.norms(c).tolist(), self.step.rotations(c).tolist()
         slack = (np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs).tolist()
         names = [f"step{g}" for g, v in enumerate(norms) if v >= self.d_max - tol]
         names += [f"rotation{g}" for g, v in enumerate(rots) if v >= self.step.max_rotation - tol]
@@ -189,9 +186,9 @@ class ConstraintSet:
         """
         yield "ok", self
         st = self.stretch
-        if st is not None and len(st.rhs) and self.cones:
-            yield "cones relaxed, stretching rows kept", dataclasses.replace(self, cones=())
         if st is not None and len(st.rhs):
+            if self.cones:
+                yield "cones relaxed, stretching rows kept", dataclasses.replace(self, cones=())
             yield "stretching rows at no predicted growth", dataclasses.replace(
                 self, stretch=dataclasses.replace(st, rhs=np.minimum(st.rhs, 0.0)))
             growing = st.rhs > 0

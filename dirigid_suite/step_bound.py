@@ -61,12 +61,19 @@ class StepBound:
 
     def rotations(self, dq: np.ndarray) -> np.ndarray:
         """(G,) rotation magnitudes ``|dth_g|`` of the (6G,) command [rad]."""
-        return np.linalg.norm(np.asarray(dq, float).reshape(-1, 6)[:, 3:], axis=1)
+        rot = np.asarray(dq, float).reshape(-1, 6)[:, 3:]
+        # np.linalg.norm's formula, bit for bit, without its dispatch (this runs several times per
+        # controller call).
+        return np.sqrt(np.add.reduce(rot * rot, axis=1))
+
+    def margins(self, dq: np.ndarray) -> np.ndarray:
+        """(2G,) signed excesses (> 0: violated) of the weighted norm per gripper [m], then of the
+        rotation bound [rad]."""
+        return np.concatenate([self.norms(dq) - self.d_max, self.rotations(dq) - self.max_rotation])
 
     def violation(self, dq: np.ndarray) -> np.ndarray:
         """(2G,) non-negative violations: the weighted norm per gripper, then the rotation bound."""
-        return np.concatenate([np.maximum(self.norms(dq) - self.d_max, 0.0),
-                               np.maximum(self.rotations(dq) - self.max_rotation, 0.0)])
+        return np.maximum(self.margins(dq), 0.0)
 
     def clip(self, dq: np.ndarray) -> np.ndarray:
         """The (6G,) command moved into the step set: each gripper's rotation capped at
