@@ -25,17 +25,26 @@ from dirigid_suite.experiments import progress
 from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
 from dirigid_suite.experiments.io import append_json_line
 from dirigid_suite.experiments.paper_common import load_task
-from dirigid_suite.experiments.stretching_verdicts import mean_and_se, verdict_table
+from dirigid_suite.experiments.stretching_verdicts import (
+    ABOVE_MARGIN,
+    BENCHMARK,
+    CONE_ONLY,
+    DIRIGID,
+    ERROR_TASKS,
+    STRETCH_TASKS,
+    group_records,
+    mean_and_se_text,
+    verdict_table,
+)
 from dirigid_suite.rollout import run_episode
 
-STUDY_TASKS = dirigid_suite.STRETCHING
-OTHER_TASKS = (("cloth", "covering_two_cylinders"), ("rope", "matching_zig_path"))
-CONTROLLERS = (("benchmark", ()), ("dirigid", ()), ("dirigid cone-only", PAPER_OPTIONS))
+STUDY_TASKS = STRETCH_TASKS
+OTHER_TASKS = ERROR_TASKS
+CONTROLLERS = ((BENCHMARK, ()), (DIRIGID, ()), (CONE_ONLY, PAPER_OPTIONS))  # (label, overrides)
 # The stretching rows' and the trust region's gains and margins moved 25% either way (robustness);
 # the integer ones rounded to the nearest whole number.
 ROBUST_PARAMS = ("kappa", "path_margin", "path_cap", "pair_margin", "pair_cap", "anchor_distance", "pair_follow",
                  "trust_shrink", "trust_levels", "trust_patience", "trust_tolerance")
-ABOVE_MARGIN = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,18 +137,20 @@ def run_all(episodes, workers: int = 2, out: pathlib.Path | None = None) -> list
     return [done[ep.key()] for ep in episodes]
 
 
+def _episode(scene: str, label: str, overrides, seed: int) -> Episode:
+    """The episode of a :data:`CONTROLLERS` entry: the registered controller is the label's first word."""
+    return Episode(scene, label, label.split()[0], tuple(sorted(overrides)), seed)
+
+
 def acceptance_episodes(seeds=range(10), tasks=STUDY_TASKS + OTHER_TASKS) -> list[Episode]:
-    return [Episode(f"{d}.{t}", label, name, tuple(sorted(over)), s)
-            for d, t in tasks for label, over in ((c[0], c[1]) for c in CONTROLLERS)
-            for name in [label.split()[0]] for s in seeds]
+    return [_episode(f"{d}.{t}", label, over, s) for d, t in tasks for label, over in CONTROLLERS for s in seeds]
 
 
 def robustness_episodes(seeds=range(10), tasks=STUDY_TASKS, spread: float = 0.25) -> list[Episode]:
     """dirigid with each stretching-row gain or margin moved ``spread`` either way, and the cone-only
     controller on the same seeds (the error lines' reference)."""
     defaults = controllers.make("dirigid").config
-    eps = [Episode(f"{d}.{t}", CONTROLLERS[2][0], "dirigid", tuple(sorted(CONTROLLERS[2][1])), s)
-           for d, t in tasks for s in seeds]
+    eps = [_episode(f"{d}.{t}", CONE_ONLY, PAPER_OPTIONS, s) for d, t in tasks for s in seeds]
     for name in ROBUST_PARAMS:
         for sign in (-1, 1):
             default = getattr(defaults, name)
@@ -152,17 +163,15 @@ def robustness_episodes(seeds=range(10), tasks=STUDY_TASKS, spread: float = 0.25
 
 
 def extra_episodes(seeds=(0, 1)) -> list[Episode]:
-    return [Episode(f"extra.{name}", label, label.split()[0], tuple(sorted(over)), s)
-            for name in EXTRA_SCENES for label, over in CONTROLLERS for s in seeds]
+    return [_episode(f"extra.{name}", label, over, s) for name in EXTRA_SCENES for label, over in CONTROLLERS
+            for s in seeds]
 
 
 def summary_table(records: list[dict]) -> str:
     """Per scene and controller: seeds, torn runs, max gamma (range), share of steps above
     gamma_s + 0.02 (worst), mean start error, mean final error with its standard error over the
     seeds, worst penetration, mean ms, reversals."""
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for r in records:
-        groups.setdefault((r["scene"], r["label"]), []).append(r)
+    groups = group_records(records)
     head = (f"{'scene':<30} {'controller':<34} {'n':>2} {'torn':>4} {'max gamma':>13} {'above%':>6} "
             f"{'err start':>9} {'err final (+- se)':>16} {'pen mm':>6} {'ms':>6} {'rev%':>5}")
     lines = [head]
@@ -172,15 +181,10 @@ def summary_table(records: list[dict]) -> str:
         lines.append(
             f"{scene:<30} {label:<34} {len(rs):>2} {sum(r['torn'] for r in rs):>4} "
             f"{min(g):>6.3f}-{max(g):<6.3f} {above:>6.1f} {np.mean([r['start_error'] for r in rs]):>9.2f} "
-            f"{_mean_se(rs, 'final_error'):>16} {max(r['max_penetration_mm'] for r in rs):>6.1f} "
+            f"{mean_and_se_text([r['final_error'] for r in rs]):>16} {max(r['max_penetration_mm'] for r in rs):>6.1f} "
             f"{np.mean([r['mean_solve_ms'] for r in rs]):>6.2f} "
             f"{100 * max(r['reversal_share'] for r in rs):>5.1f}")
     return "\n".join(lines)
-
-
-def _mean_se(rs: list[dict], key: str) -> str:
-    mean, se = mean_and_se([r[key] for r in rs])
-    return f"{mean:.4g} +- {se:.2g}"
 
 
 STUDIES = {"acceptance": acceptance_episodes, "robust": robustness_episodes, "extra": extra_episodes}

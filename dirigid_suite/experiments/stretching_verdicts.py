@@ -23,11 +23,16 @@ import math
 
 import numpy as np
 
+import dirigid_suite
+
 GAMMA_MARGIN = 0.05  # max gamma at most gamma_s + this
-ABOVE_SHARE = 0.05  # share of steps above gamma_s + ABOVE_MARGIN (the study's), worst seed
+ABOVE_MARGIN = 0.02  # a step counts as above when gamma > gamma_s + this (the study counts them)
+ABOVE_SHARE = 0.05  # share of steps above, worst seed
 ERROR_RATIO = 1.10  # mean final error at most this times the cone-only controller's
-STRETCH_SCENES = ("rope.wrapping_cylinder", "cloth.passing_single_pole")
-ERROR_SCENES = ("cloth.covering_two_cylinders", "rope.matching_zig_path")
+STRETCH_TASKS = dirigid_suite.STRETCHING  # (domain, task): the stretching lines and the error line
+ERROR_TASKS = (("cloth", "covering_two_cylinders"), ("rope", "matching_zig_path"))  # no tear, the error line
+STRETCH_SCENES = tuple(f"{d}.{t}" for d, t in STRETCH_TASKS)
+ERROR_SCENES = tuple(f"{d}.{t}" for d, t in ERROR_TASKS)
 DIRIGID, CONE_ONLY, BENCHMARK = "dirigid", "dirigid cone-only", "benchmark"
 
 
@@ -51,41 +56,53 @@ def mean_and_se(values) -> tuple[float, float]:
     return float(v.mean()), se
 
 
-def _groups(records) -> dict[tuple[str, str], list[dict]]:
+def mean_and_se_text(values) -> str:
+    """``"mean +- se"`` of ``values`` (4 and 2 significant digits)."""
+    mean, se = mean_and_se(values)
+    return f"{mean:.4g} +- {se:.2g}"
+
+
+def group_records(records) -> dict[tuple[str, str], list[dict]]:
+    """The records by (scene, controller label), in the order they first appear."""
     out: dict[tuple[str, str], list[dict]] = {}
     for r in records:
         out.setdefault((r["scene"], r["label"]), []).append(r)
     return out
 
 
+def _torn_line(scene: str, label: str, rs: list[dict]) -> Verdict:
+    torn = sum(r["torn"] for r in rs)
+    return Verdict(scene, label, "never torn", torn == 0, f"{torn}/{len(rs)} torn")
+
+
 def _stretch_lines(scene: str, label: str, rs: list[dict]) -> list[Verdict]:
     gamma_s = rs[0]["gamma_s"]
-    torn = sum(r["torn"] for r in rs)
     top = max(r["max_gamma"] for r in rs)
     above = max(r["steps_above"] / max(r["steps"], 1) for r in rs)
     return [
-        Verdict(scene, label, "never torn", torn == 0, f"{torn}/{len(rs)} torn"),
+        _torn_line(scene, label, rs),
         Verdict(scene, label, f"max gamma <= gamma_s + {GAMMA_MARGIN}", top <= gamma_s + GAMMA_MARGIN,
                 f"{top:.3f} against {gamma_s + GAMMA_MARGIN:.4f}"),
-        Verdict(scene, label, f"steps above gamma_s + 0.02 <= {ABOVE_SHARE:.0%}", above <= ABOVE_SHARE,
+        Verdict(scene, label, f"steps above gamma_s + {ABOVE_MARGIN} <= {ABOVE_SHARE:.0%}", above <= ABOVE_SHARE,
                 f"worst seed {above:.1%}"),
     ]
 
 
 def _error_line(scene: str, label: str, rs: list[dict], reference: list[dict] | None) -> Verdict:
     line = f"mean final error within {ERROR_RATIO - 1:.0%} of the cone-only controller's"
-    mean, se = mean_and_se([r["final_error"] for r in rs])
+    errors = [r["final_error"] for r in rs]
     if not reference:
-        return Verdict(scene, label, line, False, f"{mean:.4g} +- {se:.2g}; no cone-only runs to compare")
-    ref, ref_se = mean_and_se([r["final_error"] for r in reference])
+        return Verdict(scene, label, line, False, f"{mean_and_se_text(errors)}; no cone-only runs to compare")
+    ref_errors = [r["final_error"] for r in reference]
+    mean, ref = float(np.mean(errors)), float(np.mean(ref_errors))
     ratio = mean / ref if ref > 0 else (1.0 if mean == 0 else math.inf)
     return Verdict(scene, label, line, ratio <= ERROR_RATIO,
-                   f"{mean:.4g} +- {se:.2g} against {ref:.4g} +- {ref_se:.2g} (x{ratio:.2f}, n={len(rs)})")
+                   f"{mean_and_se_text(errors)} against {mean_and_se_text(ref_errors)} (x{ratio:.2f}, n={len(rs)})")
 
 
 def verdicts(records) -> list[Verdict]:
     """Every acceptance line the ``records`` (the study's episode summaries) can judge."""
-    groups = _groups(records)
+    groups = group_records(records)
     out: list[Verdict] = []
     for (scene, label), rs in groups.items():
         reference = groups.get((scene, CONE_ONLY))
@@ -97,12 +114,9 @@ def verdicts(records) -> list[Verdict]:
             over = sum(r["max_gamma"] > r["gamma_s"] for r in rs)
             out.append(Verdict(scene, label, "exceeds gamma_s", over == len(rs), f"on {over}/{len(rs)} seeds"))
         elif scene in ERROR_SCENES and label == DIRIGID:
-            torn = sum(r["torn"] for r in rs)
-            out.append(Verdict(scene, label, "never torn", torn == 0, f"{torn}/{len(rs)} torn"))
-            out.append(_error_line(scene, label, rs, reference))
+            out += [_torn_line(scene, label, rs), _error_line(scene, label, rs, reference)]
         elif scene.startswith("extra.") and label == DIRIGID:
-            torn = sum(r["torn"] for r in rs)
-            out.append(Verdict(scene, label, "never torn", torn == 0, f"{torn}/{len(rs)} torn"))
+            out.append(_torn_line(scene, label, rs))
             bench = groups.get((scene, BENCHMARK))
             top = max(r["max_gamma"] for r in rs)
             if bench:
