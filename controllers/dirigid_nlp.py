@@ -341,7 +341,7 @@ class DirigidController(Controller):
             self._failures += 1
         values = problem.objective_batch(np.array(candidates))
         best = int(np.argmin(values))
-        dq = self._damper(candidates[best], cons)
+        dq = self._damper(candidates[best], cons, cfg.taut(self.scene, observation))
         objective = float(values[best]) if dq is candidates[best] else problem.objective(dq)
         self._previous = dq
         self.last_info = ControllerInfo(

@@ -20,7 +20,7 @@ from controllers.projection import feasible_set, project
 from controllers.registry import register
 from controllers.reversal import ReversalDamper
 from controllers.step_trust import StepTrust
-from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams
+from controllers.stretching_rows import PATH_STRETCH_MODES, STRETCHING_MODES, StretchRowParams
 from dirigid_suite.step_bound import StepBound
 
 # The paper's cone-only controller as ``make`` overrides: every option beyond the paper off (the
@@ -42,11 +42,15 @@ class DirigidParams:
         kappa, path_margin, path_cap, pair_count, pair_margin, pair_cap, anchor_distance,
             pair_follow: the stretching rows' gains and margins
             (:class:`~controllers.stretching_rows.StretchRowParams`).
-        reversal_shrink: the step shrinks by this factor each time the command turns back at full
-            step, and grows back by its inverse otherwise (:mod:`controllers.reversal`; 1, the
-            default: off). Measured at 0.5: full-step reversals on rope.wrapping_cylinder 89% -> 0%
-            of steps, but a worse task error (zig path 0.10 -> 0.22 m, two cylinders seed 0 5.6 -> 11.5 m),
-            so it is not on by default.
+        path_stretch: the stretch the path rows compare with their ``gamma_t``, ``"path"`` (the
+            path's own, default) or ``"object"`` (the object's gamma; see
+            :mod:`controllers.stretching_rows`).
+        reversal_shrink: beyond the paper (:mod:`controllers.reversal`): while the object is taut
+            (gamma over ``gamma_s - path_margin``) the step shrinks by this factor each time the
+            command turns back at full step, and grows back by its inverse otherwise (1: off).
+            Measured at 0.5 with the path rows on the path's own stretch (seeds 0-9): the rope
+            wrapping's full-step reversals 35% -> 3.1% of steps on the worst seed; counted whether
+            taut or not, the zig path stalled at 0.41 m (0.068 m when counted only while taut).
         trust_shrink, trust_levels, trust_patience, trust_tolerance: the trust region on the step
             bound, beyond the paper (:mod:`controllers.step_trust`): the bound shrinks by
             ``trust_shrink`` after a step that raised the task error by more than
@@ -70,7 +74,8 @@ class DirigidParams:
     pair_cap: float = StretchRowParams.pair_cap
     anchor_distance: float = StretchRowParams.anchor_distance
     pair_follow: float = StretchRowParams.pair_follow
-    reversal_shrink: float = 1.0
+    path_stretch: str = StretchRowParams.path_stretch
+    reversal_shrink: float = 0.5
     trust_shrink: float = 0.5
     trust_levels: int = 6
     trust_patience: int = 3
@@ -86,6 +91,8 @@ class DirigidParams:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.stretching not in STRETCHING_MODES:
             raise ValueError(f"stretching must be one of {STRETCHING_MODES}, got {self.stretching!r}")
+        if self.path_stretch not in PATH_STRETCH_MODES:
+            raise ValueError(f"path_stretch must be one of {PATH_STRETCH_MODES}, got {self.path_stretch!r}")
         if not 0.0 < self.reversal_shrink <= 1.0:
             raise ValueError(f"reversal_shrink must be in (0, 1], got {self.reversal_shrink!r}")
         if self.pair_count < 0:
@@ -104,6 +111,10 @@ class DirigidParams:
                                  stretching=self.stretch_params(), distances=problem.distances)
         return problem, full
 
+    def taut(self, scene, observation: dict) -> bool:
+        """Whether the object is taut for the reversal damping: gamma over ``gamma_s - path_margin``."""
+        return float(observation["stretch_ratio"]) > scene.gamma_s - self.path_margin
+
     def trust(self) -> StepTrust:
         """A fresh trust region on the step bound (per episode)."""
         return StepTrust(self.trust_shrink, self.trust_levels, self.trust_patience, self.trust_tolerance)
@@ -113,7 +124,8 @@ class DirigidParams:
         if self.stretching == "cone":
             return None
         return StretchRowParams(self.kappa, self.path_margin, self.path_cap, self.pair_count, self.pair_margin,
-                                self.pair_cap, self.anchor_distance, self.pair_follow, self.k_D, self.k_r)
+                                self.pair_cap, self.anchor_distance, self.pair_follow, self.k_D, self.k_r,
+                                self.path_stretch)
 
 
 def gradient_descent(problem: Problem, constraints, start: np.ndarray, iterations: int, fd_step: float,
@@ -214,7 +226,7 @@ class DirigidPGDController(Controller):
             status = "no feasible command found; sent no motion"
             dq = np.zeros_like(dq)
             fx = problem.objective(dq)
-        dq = self._damper(dq, cons)
+        dq = self._damper(dq, cons, cfg.taut(self.scene, observation))
         if self._damper.scale < 1.0:
             fx = problem.objective(dq)
         self._previous = dq

@@ -10,6 +10,13 @@ up to the whole step bound. The command is shrunk toward zero, or, when a row as
 (backing off an obstacle, shortening a stretched path) so that zero is not feasible, toward the
 least motion the constraints allow: the set's point nearest to zero. Both ends are feasible, so
 every point between them is (convexity).
+
+A reversal counts only while the object is taut (the caller says so: ``dirigid`` while gamma is over
+the path rows' ``gamma_t``): the reversals of a slack object are the task's own corrections.
+Measured (seeds 0-9, with the path rows on the path's own stretch): counting every reversal held
+``rope.matching_zig_path`` at a mean final error of 0.41 m (every seed at 0.16 m or more, the last
+targets never reached); counting them only while taut, 0.068 m, as without damping, while the rope
+wrapping's full-step reversals stayed at 3.1% of steps (35% on the worst seed without damping).
 """
 
 from __future__ import annotations
@@ -34,8 +41,9 @@ class ReversalDamper:
         self.scale = 1.0
         self.previous: np.ndarray | None = None
 
-    def __call__(self, dq: np.ndarray, cons) -> np.ndarray:
-        """The command to send instead of ``dq`` ((6G,)), feasible for ``cons``."""
+    def __call__(self, dq: np.ndarray, cons, taut: bool = True) -> np.ndarray:
+        """The command to send instead of ``dq`` ((6G,)), feasible for ``cons``; a reversal counts
+        only when ``taut``."""
         out = dq
         if self.shrink < 1.0 and self.previous is not None:
             step = cons.step
@@ -46,7 +54,7 @@ class ReversalDamper:
             # near a goal turn back too, and damping them stalled the last centimetres of a task.
             big = 0.5 * step.d_max
             cos = np.einsum("gk,gk->g", z, zp) / np.maximum(norms * prev, 1e-300)
-            turned = bool(np.any((cos < -0.5) & (norms > big) & (prev > big * self.scale)))
+            turned = taut and bool(np.any((cos < -0.5) & (norms > big) & (prev > big * self.scale)))
             self.scale = self.scale * self.shrink if turned else min(1.0, self.scale / self.shrink)
             if self.scale < 1.0:
                 limit = self.scale * step.d_max

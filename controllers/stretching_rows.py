@@ -8,9 +8,15 @@ when one full step pulls again. Two always-on kinds of rows fix that:
 - **path rows**, one per gripper pair: ``L`` is the current length of the rest shortest path from
   ``I_g`` to ``I_k``. For a taut path, moving its ends changes ``L`` by ``-(u_g . v_g + u_k . v_k)``
   (``u`` the unit tangents at the ends, pointing into the path; ``v`` the ends' motion) whatever is
-  wrapped in between. Row: ``u_g . v_g + u_k . v_k >= min(kappa L (gamma - gamma_t) / gamma,
+  wrapped in between. Row: ``u_g . v_g + u_k . v_k >= min(kappa L (gamma_p - gamma_t) / gamma_p,
   cap d_max)`` with ``gamma_t = gamma_s - path_margin``: below ``gamma_t`` the path may lengthen by a
-  shrinking allowance, above it must shorten, with no switching.
+  shrinking allowance, above it must shorten, with no switching. ``gamma_p`` is the path's own
+  stretch ``L / L_0``, ``L_0`` its rest length (``path_stretch="path"``, the default) or, as first prototyped, the
+  object's gamma (``"object"``). Measured (seeds 0-9, mean final task error, with the reversal
+  damping of :mod:`controllers.reversal`): with the object's gamma a cloth stretched at the pole
+  made the path row pull the grippers together whatever the path between them did, and the pole
+  task ended anywhere in 14-21 (18.0 +- 1.1); with the path's own stretch every seed settles
+  where the pole holds the cloth, 18.25 +- 0.19, max gamma 1.174-1.186 (was 1.167-1.209).
 - **pair rows**, on the model-predicted change of ``l = |p_i - p_j|`` for the ``pair_count`` most
   strained point pairs and every structural edge with exactly one end grasped (where the grippers
   stretch the object first): the directional-rigidity model linearised at ``dq = 0`` with
@@ -38,6 +44,7 @@ from controllers.motion import point_motion_map, vector_norms
 from controllers.rest_paths import grasp_pairs
 
 STRETCHING_MODES = ("rows", "cone")
+PATH_STRETCH_MODES = ("path", "object")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,6 +69,8 @@ class StretchRowParams:
             gamma_s + 0.02 / mean final error: 1: 13-26 of 250 / 9.3; 0.75: <= 4% / 13.7; 0.5: 0-2% /
             16.1; 0: 0 / 20.4.
         k_D, k_r: the directional-rigidity gains of the linearised model.
+        path_stretch: the stretch a path row compares with ``gamma_t``: ``"path"``, the path's own
+            ``L / L_0`` (``L_0`` its rest length), or ``"object"``, the object's gamma (module docstring).
     """
 
     kappa: float = 0.5
@@ -74,6 +83,7 @@ class StretchRowParams:
     pair_follow: float = 0.5
     k_D: float = 10.0
     k_r: float = 20.0
+    path_stretch: str = "path"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,11 +102,13 @@ class StretchRows:
 
 @functools.lru_cache(maxsize=32)
 def _topology(scene) -> dict:
-    """Static per scene: the rest shortest paths between gripper pairs, each point's nearest grasped
-    vertex and rest geodesic per gripper (and to the nearest grasp of any), the structural edges with one
-    end grasped."""
+    """Static per scene: the rest shortest paths between gripper pairs and their rest lengths, each
+    point's nearest grasped vertex and rest geodesic per gripper (and to the nearest grasp of any), the
+    structural edges with one end grasped."""
     rho = scene.rest_geodesic
     paths = [(pair.g, pair.k, pair.path()) for pair in grasp_pairs(scene) if pair.g < pair.k]
+    # With each path its rest length: the sum of its edges' rest lengths (rho of neighbours).
+    paths = [(g, k, p, float(rho[p[:-1], p[1:]].sum())) for g, k, p in paths]
     nearest = np.stack([np.asarray(h)[np.argmin(rho[:, h], axis=1)] for h in scene.grasped], axis=1)  # (P, G)
     rho_g = np.stack([rho[:, h].min(axis=1) for h in scene.grasped], axis=1)  # (P, G)
     grasped = np.zeros(scene.num_points, bool)
@@ -114,12 +126,13 @@ def _topology(scene) -> dict:
 
 def path_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, gamma: float, d_max: float,
               params: StretchRowParams) -> StretchRows:
-    """One path row per gripper pair (empty with one gripper)."""
+    """One path row per gripper pair (empty with one gripper); ``gamma`` is the object's, used
+    with ``params.path_stretch == "object"``."""
     top = _topology(scene)
     n = 6 * scene.num_grippers
     gamma_t = scene.gamma_s - params.path_margin
     rows, rhs = [], []
-    for g, k, path in top["paths"]:
+    for g, k, path, rest_length in top["paths"]:
         seg = np.diff(points[path], axis=0)
         lengths = vector_norms(seg, axis=1)
         if len(path) < 2 or lengths[0] < 1e-12 or lengths[-1] < 1e-12:
@@ -130,7 +143,8 @@ def path_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, gamma: float, 
         row[6 * g : 6 * g + 6] = u_g @ point_motion_map(points[path[0]] - gripper_pos[g])
         row[6 * k : 6 * k + 6] = u_k @ point_motion_map(points[path[-1]] - gripper_pos[k])
         rows.append(row)
-        rhs.append(min(params.kappa * length * (gamma - gamma_t) / gamma, params.path_cap * d_max))
+        stretch = length / rest_length if params.path_stretch == "path" else gamma
+        rhs.append(min(params.kappa * length * (stretch - gamma_t) / stretch, params.path_cap * d_max))
     if not rows:
         return StretchRows.empty(scene.num_grippers)
     return StretchRows(np.array(rows), np.array(rhs), ("path",) * len(rows))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import controllers
 import dirigid_suite
 from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
 from dirigid_suite.experiments.stretching_study import Episode, reversals, run
@@ -48,3 +49,24 @@ def test_reversal_damper_halves_full_steps_that_turn_back_and_keeps_the_set():
     assert np.allclose(back, -0.5 * forth) and cons.feasible(back)
     assert np.allclose(damper(forth, cons), 0.25 * forth)  # and again
     assert np.allclose(ReversalDamper(1.0)(-forth, cons), -forth)  # off
+
+
+def test_reversal_damper_counts_reversals_only_while_the_object_is_taut():
+    from controllers.constraints import ConstraintSet
+    from controllers.reversal import ReversalDamper
+
+    cons = ConstraintSet.step_only(1, StepBound(0.01))
+    damper = ReversalDamper(0.5)
+    forth = np.array([0.01, 0, 0, 0, 0, 0])
+    for k in range(4):  # a slack object: full-step reversals pass unchanged
+        sign = 1 if k % 2 == 0 else -1
+        assert np.allclose(damper(sign * forth, cons, taut=False), sign * forth)
+    assert np.allclose(damper(forth, cons, taut=True), 0.5 * forth)  # taut: the same reversal halves
+
+
+def test_dirigid_damps_only_while_gamma_is_over_the_path_rows_threshold():
+    scene = dirigid_suite.load("rope", "wrapping_cylinder").task.scene
+    cfg = controllers.make("dirigid").config
+    threshold = scene.gamma_s - cfg.path_margin
+    assert cfg.taut(scene, {"stretch_ratio": threshold + 1e-6})
+    assert not cfg.taut(scene, {"stretch_ratio": threshold})

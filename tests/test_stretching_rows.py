@@ -15,6 +15,7 @@ from controllers.constraints import build_constraints
 from controllers.models import DirectionalRigidity
 from controllers.projection import feasible_set
 from controllers.stretching_rows import StretchRowParams, linear_motion, pair_rows, path_rows, strained_pairs
+from dirigid_suite.metrics import stretch_ratio
 from dirigid_suite.transforms import quat_to_rot
 
 PARAMS = StretchRowParams()
@@ -37,10 +38,16 @@ def test_path_row_is_minus_the_length_change_of_a_straight_rope():
     apart[0, :3], apart[1, :3] = -0.001 * axis, 0.001 * axis  # each end 1 mm outward along the rope
     # The path from I_0 to I_1 lengthens by ~2 mm: the row's value is minus that.
     assert rows.rows[0] @ apart.ravel() == pytest.approx(-0.002, rel=0.05)
-    # Below gamma_t the row allows lengthening by kappa L (gamma - gamma_t) / gamma.
-    length = np.linalg.norm(np.diff(points[1:-1], axis=0), axis=1).sum()
+    # Below gamma_t the row allows lengthening by kappa L (s - gamma_t) / s, s the path's own stretch
+    # L / L_0 (default) or the object's gamma (given here as 1).
+    path = np.arange(1, scene.num_points - 1)
+    length = np.linalg.norm(np.diff(points[path], axis=0), axis=1).sum()
+    stretch = length / scene.rest_geodesic[path[:-1], path[1:]].sum()
     gamma_t = scene.gamma_s - PARAMS.path_margin
-    assert rows.rhs[0] == pytest.approx(PARAMS.kappa * length * (1.0 - gamma_t), rel=0.05)
+    assert rows.rhs[0] == pytest.approx(PARAMS.kappa * length * (stretch - gamma_t) / stretch, rel=1e-9)
+    own = path_rows(scene, points, obs["gripper_pos"], 1.0, scene.d_max,
+                    dataclasses.replace(PARAMS, path_stretch="object"))
+    assert own.rhs[0] == pytest.approx(PARAMS.kappa * length * (1.0 - gamma_t), rel=1e-9)
 
 
 def test_linear_motion_is_the_model_at_alpha_one_without_anchors():
@@ -92,8 +99,15 @@ def test_commands_keep_the_rows_or_say_which_were_relaxed(name):
     scene, obs = _reset("rope", "wrapping_cylinder")
     ctrl = controllers.make(name)
     ctrl.reset(scene)
-    # The same state seen as strained: gamma above gamma_s, so the rows ask the path to shorten.
-    strained = dict(obs, stretch_ratio=np.float64(scene.gamma_s + 0.1))
+    # The free part of the rope stretched 15% about its middle (gamma above gamma_s): the path
+    # rows ask the path to shorten.
+    points = np.array(obs["points"])
+    free = np.ones(scene.num_points, bool)
+    free[np.concatenate(scene.grasped)] = False
+    middle = points[free].mean(axis=0)
+    points[free] = middle + 1.15 * (points[free] - middle)
+    strained = dict(obs, points=points, stretch_ratio=np.float64(stretch_ratio(points, scene.rest_geodesic)))
+    assert strained["stretch_ratio"] > scene.gamma_s
     dq = ctrl(strained)
     full = build_constraints(scene, strained, ctrl.config.l_c, ctrl.config.s_s, stretching=ctrl.config.stretch_params())
     cons, _, status = feasible_set(np.zeros(12), full)

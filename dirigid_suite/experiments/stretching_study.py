@@ -41,10 +41,10 @@ from dirigid_suite.rollout import run_episode
 STUDY_TASKS = STRETCH_TASKS
 OTHER_TASKS = ERROR_TASKS
 CONTROLLERS = ((BENCHMARK, ()), (DIRIGID, ()), (CONE_ONLY, PAPER_OPTIONS))  # (label, overrides)
-# The stretching rows' and the trust region's gains and margins moved 25% either way (robustness);
-# the integer ones rounded to the nearest whole number.
+# The stretching rows', the reversal damping's and the trust region's gains and margins moved 25%
+# either way (robustness); the integer ones rounded to the nearest whole number.
 ROBUST_PARAMS = ("kappa", "path_margin", "path_cap", "pair_margin", "pair_cap", "anchor_distance", "pair_follow",
-                 "trust_shrink", "trust_levels", "trust_patience", "trust_tolerance")
+                 "reversal_shrink", "trust_shrink", "trust_levels", "trust_patience", "trust_tolerance")
 
 
 @dataclasses.dataclass(frozen=True)
