@@ -16,7 +16,9 @@ the path rows' ``gamma_t``): the reversals of a slack object are the task's own 
 Measured (seeds 0-9, with the path rows on the path's own stretch): counting every reversal held
 ``rope.matching_zig_path`` at a mean final error of 0.41 m (every seed at 0.16 m or more, the last
 targets never reached); counting them only while taut, 0.068 m, as without damping, while the rope
-wrapping's full-step reversals stayed at 3.1% of steps (35% on the worst seed without damping).
+wrapping's full-step reversals fell from 35% of steps (worst seed, no damping) to 3.2%. Its cost:
+held taut the rope is damped on about 90% of steps, and a call takes 0.8 more Gauss-Newton
+iterations and 3 more model evaluations (rope wrapping, seed 0).
 """
 
 from __future__ import annotations

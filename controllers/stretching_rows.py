@@ -15,8 +15,9 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   object's gamma (``"object"``). Measured (seeds 0-9, mean final task error, with the reversal
   damping of :mod:`controllers.reversal`): with the object's gamma a cloth stretched at the pole
   made the path row pull the grippers together whatever the path between them did, and the pole
-  task ended anywhere in 14-21 (18.0 +- 1.1); with the path's own stretch every seed settles
-  where the pole holds the cloth, 18.25 +- 0.19, max gamma 1.174-1.186 (was 1.167-1.209).
+  task ended anywhere in 14-24 (18.0 +- 1.1); with the path's own stretch every seed settles
+  where the pole holds the cloth, 18.09 +- 0.10 (seeds 10-19: 18.06 +- 0.13), max gamma
+  1.174-1.186 (was 1.167-1.209).
 - **pair rows**, on the model-predicted change of ``l = |p_i - p_j|`` for the ``pair_count`` most
   strained point pairs and every structural edge with exactly one end grasped (where the grippers
   stretch the object first): the directional-rigidity model linearised at ``dq = 0`` with
