@@ -20,7 +20,7 @@ from controllers.projection import feasible_set, project
 from controllers.registry import register
 from controllers.reversal import ReversalDamper
 from controllers.step_trust import StepTrust
-from controllers.stretching_rows import PATH_STRETCH_MODES, STRETCHING_MODES, StretchRowParams
+from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams, check_path_stretch
 from dirigid_suite.step_bound import StepBound
 
 # The paper's cone-only controller as ``make`` overrides: every option beyond the paper off (the
@@ -49,7 +49,7 @@ class DirigidParams:
             (gamma over ``gamma_s - path_margin``) the step shrinks by this factor each time the
             command turns back at full step, and grows back by its inverse otherwise (1: off).
             Measured at 0.5 with the path rows on the path's own stretch (seeds 0-9): the rope
-            wrapping's full-step reversals 35% -> 3.1% of steps on the worst seed; counted whether
+            wrapping's full-step reversals 35% -> 3.2% of steps on the worst seed; counted whether
             taut or not, the zig path stalled at 0.41 m (0.068 m when counted only while taut).
         trust_shrink, trust_levels, trust_patience, trust_tolerance: the trust region on the step
             bound, beyond the paper (:mod:`controllers.step_trust`): the bound shrinks by
@@ -91,8 +91,7 @@ class DirigidParams:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.stretching not in STRETCHING_MODES:
             raise ValueError(f"stretching must be one of {STRETCHING_MODES}, got {self.stretching!r}")
-        if self.path_stretch not in PATH_STRETCH_MODES:
-            raise ValueError(f"path_stretch must be one of {PATH_STRETCH_MODES}, got {self.path_stretch!r}")
+        check_path_stretch(self.path_stretch)
         if not 0.0 < self.reversal_shrink <= 1.0:
             raise ValueError(f"reversal_shrink must be in (0, 1], got {self.reversal_shrink!r}")
         if self.pair_count < 0:

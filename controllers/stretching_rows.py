@@ -11,8 +11,8 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   wrapped in between. Row: ``u_g . v_g + u_k . v_k >= min(kappa L (gamma_p - gamma_t) / gamma_p,
   cap d_max)`` with ``gamma_t = gamma_s - path_margin``: below ``gamma_t`` the path may lengthen by a
   shrinking allowance, above it must shorten, with no switching. ``gamma_p`` is the path's own
-  stretch ``L / L_0``, ``L_0`` its rest length (``path_stretch="path"``, the default) or, as first prototyped, the
-  object's gamma (``"object"``). Measured (seeds 0-9, mean final task error, with the reversal
+  stretch ``L / L_0``, ``L_0`` its rest length (``path_stretch="path"``, the default) or, as first
+  prototyped, the object's gamma (``"object"``). Measured (seeds 0-9, mean final task error, with the reversal
   damping of :mod:`controllers.reversal`): with the object's gamma a cloth stretched at the pole
   made the path row pull the grippers together whatever the path between them did, and the pole
   task ended anywhere in 14-24 (18.0 +- 1.1); with the path's own stretch every seed settles
@@ -46,6 +46,13 @@ from controllers.rest_paths import grasp_pairs
 
 STRETCHING_MODES = ("rows", "cone")
 PATH_STRETCH_MODES = ("path", "object")
+
+
+def check_path_stretch(value: str) -> str:
+    """``value`` if it is one of :data:`PATH_STRETCH_MODES`, else ValueError."""
+    if value not in PATH_STRETCH_MODES:
+        raise ValueError(f"path_stretch must be one of {PATH_STRETCH_MODES}, got {value!r}")
+    return value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,6 +92,9 @@ class StretchRowParams:
     k_D: float = 10.0
     k_r: float = 20.0
     path_stretch: str = "path"
+
+    def __post_init__(self) -> None:
+        check_path_stretch(self.path_stretch)
 
 
 @dataclasses.dataclass(frozen=True)

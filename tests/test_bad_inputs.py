@@ -43,6 +43,7 @@ PYTHON_CASES = [
     ("dirigid", {"k_g": float("inf")}, "k_g"),
     ("dirigid", {"s_s": 1.0}, "s_s"),
     ("dirigid", {"stretching": "both"}, "stretching"),
+    ("dirigid_pgd", {"path_stretch": "edges"}, "path_stretch"),
     ("dirigid", {"reversal_shrink": 0.0}, "reversal_shrink"),
     ("dirigid", {"trust_shrink": 1.5}, "trust_shrink"),
     ("dirigid_pgd", {"trust_levels": 0}, "trust_levels"),
