@@ -327,7 +327,8 @@ class DirigidController(Controller):
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
         cfg = self.config
-        self._trust.update(observation)
+        taut = cfg.taut(self.scene, observation)
+        self._trust.update(observation, count_rise=taut)
         problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound))
         solve = self._solve_gauss_newton if cfg.solver == "gauss_newton" else self._solve_nlp
         cons, candidates, iters, solver_evals, status = solve(problem, full, observation)
@@ -341,7 +342,7 @@ class DirigidController(Controller):
             self._failures += 1
         values = problem.objective_batch(np.array(candidates))
         best = int(np.argmin(values))
-        dq = self._damper(candidates[best], cons, cfg.taut(self.scene, observation))
+        dq = self._damper(candidates[best], cons, taut)
         objective = float(values[best]) if dq is candidates[best] else problem.objective(dq)
         self._previous = dq
         self.last_info = ControllerInfo(

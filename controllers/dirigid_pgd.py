@@ -20,7 +20,7 @@ from controllers.projection import feasible_set, project
 from controllers.registry import register
 from controllers.reversal import ReversalDamper
 from controllers.step_trust import StepTrust
-from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams, check_path_stretch
+from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams, check_path_stretch, is_taut
 from dirigid_suite.step_bound import StepBound
 
 # The paper's cone-only controller as ``make`` overrides: every option beyond the paper off (the
@@ -111,8 +111,9 @@ class DirigidParams:
         return problem, full
 
     def taut(self, scene, observation: dict) -> bool:
-        """Whether the object is taut for the reversal damping: gamma over ``gamma_s - path_margin``."""
-        return float(observation["stretch_ratio"]) > scene.gamma_s - self.path_margin
+        """Whether the object is taut (:meth:`StretchRowParams.taut`: gamma over ``gamma_s -
+        path_margin``): the reversal damping, the trust region and the pair rows' lag act only then."""
+        return is_taut(observation["stretch_ratio"], scene.gamma_s, self.path_margin)
 
     def trust(self) -> StepTrust:
         """A fresh trust region on the step bound (per episode)."""
@@ -205,7 +206,8 @@ class DirigidPGDController(Controller):
     def act(self, observation: dict) -> np.ndarray:
         t0 = time.perf_counter()
         cfg = self.config
-        self._trust.update(observation)
+        taut = cfg.taut(self.scene, observation)
+        self._trust.update(observation, count_rise=taut)
         problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound))
         cons, warm, status = feasible_set(self._previous, full)
         # Start from the better of the previous command (warm start) and no motion, made feasible.
@@ -225,7 +227,7 @@ class DirigidPGDController(Controller):
             status = "no feasible command found; sent no motion"
             dq = np.zeros_like(dq)
             fx = problem.objective(dq)
-        dq = self._damper(dq, cons, cfg.taut(self.scene, observation))
+        dq = self._damper(dq, cons, taut)
         if self._damper.scale < 1.0:
             fx = problem.objective(dq)
         self._previous = dq

@@ -73,15 +73,16 @@ class StepTrust:
         """The fraction of the step bound allowed now, in (0, 1]."""
         return self.shrink**self.level
 
-    def update(self, observation: dict) -> float:
+    def update(self, observation: dict, count_rise: bool = True) -> float:
         """Judge the step that led to ``observation`` (its ``task_error``) and return the scale for
-        the next command. An observation without a task error (a user's own dict) leaves the
-        level as it is."""
+        the next command. A rise shrinks the bound only when ``count_rise`` (``dirigid``: while the
+        object is taut); otherwise the step counts as calm. An observation without a task error (a
+        user's own dict) leaves the level as it is."""
         if self.shrink >= 1.0 or "task_error" not in observation:
             return self.scale
         error = float(observation["task_error"])
         if self.last_error is not None:
-            if error > self.last_error * (1.0 + self.tolerance):
+            if count_rise and error > self.last_error * (1.0 + self.tolerance):
                 self.level, self.calm = min(self.level + 1, self.levels), 0
             else:
                 self.calm += 1

@@ -24,6 +24,14 @@ def test_a_rise_shrinks_one_level_and_calm_steps_grow_it_back():
     assert _feed(trust, [12.0, 12.5]) == [0.25, 0.125]  # equal is calm; a rise resets the count
 
 
+def test_a_rise_counts_only_when_asked():
+    trust = StepTrust(shrink=0.5, levels=3, patience=2)
+    # dirigid asks only while the object is taut: a slack object's rises are calm steps.
+    assert [trust.update({"task_error": e}, count_rise=False) for e in (1.0, 2.0, 3.0)] == [1.0, 1.0, 1.0]
+    assert trust.update({"task_error": 4.0}, count_rise=True) == 0.5
+    assert [trust.update({"task_error": e}, count_rise=False) for e in (5.0, 6.0)] == [0.5, 1.0]
+
+
 def test_off_without_shrink_or_task_error_and_reset_forgets():
     off = StepTrust(shrink=1.0, levels=3, patience=1)
     assert _feed(off, [1.0, 2.0, 3.0]) == [1.0, 1.0, 1.0]
@@ -53,8 +61,14 @@ def test_after_rises_the_command_keeps_the_shrunk_bound(name):
     step = env.task.scene.step_bound
     full = np.linalg.norm(step.scale * ctrl(obs).reshape(-1, 6), axis=1).max()
     assert full > 0.9 * step.d_max  # far from the goal: a whole step
-    for rise in (1.0, 2.0):  # the same state seen twice with a higher task error: two levels down
+    # The same state seen twice with a higher task error: while slack (at rest) the bound stays ...
+    for rise in (1.0, 2.0):
         dq = ctrl(dict(obs, task_error=np.float64(obs["task_error"] + rise)))
+    assert np.linalg.norm(step.scale * dq.reshape(-1, 6), axis=1).max() > 0.9 * step.d_max
+    # ... and while taut (gamma over gamma_s - path_margin) each rise takes it one level down.
+    taut = np.float64(env.task.scene.gamma_s)
+    for rise in (3.0, 4.0):
+        dq = ctrl(dict(obs, task_error=np.float64(obs["task_error"] + rise), stretch_ratio=taut))
     assert step.norms(dq).max() <= 0.25 * step.d_max + 1e-9
     assert step.rotations(dq).max() <= 0.25 * step.max_rotation + 1e-9
     assert step.norms(dq).max() > 0.2 * step.d_max  # it still moves as far as the trust allows
