@@ -54,7 +54,8 @@ class DirigidParams:
         trust_shrink, trust_levels, trust_patience, trust_tolerance: the trust region on the step
             bound, beyond the paper (:mod:`controllers.step_trust`): the bound shrinks by
             ``trust_shrink`` after a step that raised the task error by more than
-            ``trust_tolerance`` of itself, down to ``trust_shrink ** trust_levels``, and grows back
+            ``trust_tolerance`` of itself while the object is taut (:meth:`taut`), down to
+            ``trust_shrink ** trust_levels``, and grows back
             one level after ``trust_patience`` steps that did not (``trust_shrink`` 1: off, the
             paper's fixed bound).
     """

@@ -10,8 +10,9 @@ below the rope). In both the step the model trusts is longer than what it predic
 
 So, as a trust-region method judges its model by the outcome of the last step, the step bound
 (translation and rotation alike) shrinks by ``shrink`` (one level) after every step that raised the
-task error (by more than ``tolerance`` of itself), and grows back one level after ``patience`` steps
-in a row that did not, up to the whole bound. Levels are powers of ``shrink`` down to ``shrink **
+task error (by more than ``tolerance`` of itself) while the object is taut (``dirigid`` passes
+``count_rise``: gamma over ``gamma_s - path_margin``), and grows back one level after ``patience``
+steps in a row that did not, up to the whole bound. Levels are powers of ``shrink`` down to ``shrink **
 levels``: a few discrete step sets, so that the conic solver set up for each is re-used. A rise of
 gamma is deliberately not a reason to shrink: measured on ``cloth.passing_single_pole`` (seeds 0, 1,
 4, 6) that slowed the stretching rows' shortening too, and steps above gamma_s + 0.02 went from 10%
@@ -30,7 +31,9 @@ bound, once the task error is below the task's success threshold, 0.07 m with 20
 reversing at full step. Without the trust region the zig path ends at 0.060 m, and with the
 cone-only controller plus the trust region at 0.112 m: the zig path's last centimetres need both
 the bound and the freedom the rows take away, while the trust region is what keeps
-rope.wrapping_cylinder from swinging at full step on 96% of its steps.
+rope.wrapping_cylinder from swinging at full step on 96% of its steps. Counting rises only while
+taut (the zig path's rope is slack) took it from 0.097 to 0.086 m (seeds 0-9, on MuJoCo 4.2.0,
+with the pair rows' lag on every pair; with the lag ramped by the pair's strain too, 0.044 m).
 """
 
 from __future__ import annotations

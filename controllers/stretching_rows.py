@@ -28,7 +28,8 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   predicted ``dl`` and ``s = l / rho_ij``: ``a . dq >= min(kappa l (s - gamma_t') / s,
   pair_cap d_max sum_g |a_g|)``, ``gamma_t' = gamma_s - pair_margin``. The end of a pair farther
   from every grasp is taken to follow its modelled motion only by ``pair_follow`` (the object's
-  far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row.
+  far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row;
+  on a slack object only as far as the pair itself is strained (:func:`pair_lag`).
 
 Everything here is NumPy on the observation and the static scene.
 """
@@ -70,7 +71,8 @@ class StretchRowParams:
         pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
         pair_follow: in a pair row, the end farther (in rest geodesic) from every grasp moves by this
-            fraction of its modelled motion (1: the model as it is). Measured on the cloth pole task
+            fraction of its modelled motion (1: the model as it is) while the object is taut; on a
+            slack object by a fraction ramped with the pair's strain (:func:`pair_lag`). Measured on the cloth pole task
             (seeds 0, 1, 2, 4, 6, rows alone): the most strained pair was a border edge two or three edges from a
             grasp, both ends modelled to move with the gripper, so its row asked for nothing while the
             cloth body lagged behind (friction, the pole) and the edge reached 1.22. Steps above
