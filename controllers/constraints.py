@@ -324,7 +324,7 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         if distances is None and scene.obstacles:
             distances = scene.obstacle_set.distances(points)
         distance = None if distances is None else distances.dist
-        pair = pair_rows(scene, points, pos, distance, d_max, stretching, gamma)
+        pair = pair_rows(scene, points, pos, distance, d_max, stretching)
         stretch = StretchRows(np.vstack([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),
                               path.kind + pair.kind)
     return ConstraintSet(scene.num_grippers, step, normal, rhs, tuple(cones), active, link_rows, link_rhs,

@@ -112,8 +112,8 @@ class DirigidParams:
         return problem, full
 
     def taut(self, scene, observation: dict) -> bool:
-        """Whether the object is taut (:meth:`StretchRowParams.taut`: gamma over ``gamma_s -
-        path_margin``): the reversal damping, the trust region and the pair rows' lag act only then."""
+        """Whether the object is taut (:func:`~controllers.stretching_rows.is_taut`: gamma over
+        ``gamma_s - path_margin``): the reversal damping and the trust region act only then."""
         return is_taut(observation["stretch_ratio"], scene.gamma_s, self.path_margin)
 
     def trust(self) -> StepTrust:

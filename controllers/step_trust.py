@@ -32,8 +32,10 @@ reversing at full step. Without the trust region the zig path ends at 0.060 m, a
 cone-only controller plus the trust region at 0.112 m: the zig path's last centimetres need both
 the bound and the freedom the rows take away, while the trust region is what keeps
 rope.wrapping_cylinder from swinging at full step on 96% of its steps. Counting rises only while
-taut (the zig path's rope is slack) took it from 0.097 to 0.086 m (seeds 0-9, on MuJoCo 4.2.0,
-with the pair rows' lag on every pair; with the lag ramped by the pair's strain too, 0.044 m).
+taut (seeds 0-9, on MuJoCo 4.2.0, mean final task error before -> after): the zig path's slack rope
+0.097 -> 0.086 m (cone-only 0.052), the two cylinders 18.25 -> 14.44 (16.45), the pole 18.24 ->
+18.27, the rope wrapping 13.16 (unchanged); the unseen one-gripper pole drag and drape on a box
+(seeds 0-4) 0.054 -> 0.042 m and 2.24 -> 2.11.
 """
 
 from __future__ import annotations

@@ -28,8 +28,7 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   predicted ``dl`` and ``s = l / rho_ij``: ``a . dq >= min(kappa l (s - gamma_t') / s,
   pair_cap d_max sum_g |a_g|)``, ``gamma_t' = gamma_s - pair_margin``. The end of a pair farther
   from every grasp is taken to follow its modelled motion only by ``pair_follow`` (the object's
-  far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row;
-  on a slack object only as far as the pair itself is strained (:func:`pair_lag`).
+  far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row.
 
 Everything here is NumPy on the observation and the static scene.
 """
@@ -71,8 +70,12 @@ class StretchRowParams:
         pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
         pair_follow: in a pair row, the end farther (in rest geodesic) from every grasp moves by this
-            fraction of its modelled motion (1: the model as it is) while the object is taut; on a
-            slack object by a fraction ramped with the pair's strain (:func:`pair_lag`). Measured on the cloth pole task
+            fraction of its modelled motion (1: the model as it is). Measured and not kept (seeds
+            0-9, with the trust region counting only taut rises): on a slack object, a lag ramped
+            from none at a pair's rest length to ``pair_follow`` at ``gamma_t'`` took
+            ``rope.matching_zig_path`` from 0.086 to 0.044 m (cone-only 0.052), but the unseen
+            one-gripper pole drag (seeds 0-4) from 0.042 to 0.81 m and the drape on a box from 2.11
+            to 3.09, both swinging at full step near their goals. Measured on the cloth pole task
             (seeds 0, 1, 2, 4, 6, rows alone): the most strained pair was a border edge two or three edges from a
             grasp, both ends modelled to move with the gripper, so its row asked for nothing while the
             cloth body lagged behind (friction, the pole) and the edge reached 1.22. Steps above
@@ -98,15 +101,10 @@ class StretchRowParams:
     def __post_init__(self) -> None:
         check_path_stretch(self.path_stretch)
 
-    def taut(self, gamma: float, gamma_s: float) -> bool:
-        """:func:`is_taut` with these parameters' ``path_margin``."""
-        return is_taut(gamma, gamma_s, self.path_margin)
-
 
 def is_taut(gamma: float, gamma_s: float, path_margin: float) -> bool:
     """Whether an object at stretching ratio ``gamma`` is taut: over ``gamma_s - path_margin`` (the
-    path rows' ``gamma_t``). The pair rows' lag (``pair_follow``), the reversal damping and the
-    trust region act only then."""
+    path rows' ``gamma_t``). The reversal damping and the trust region act only then."""
     return float(gamma) > gamma_s - path_margin
 
 
@@ -300,35 +298,12 @@ def _most_strained(strain: np.ndarray, count: int) -> np.ndarray:
     return np.argpartition(strain, n - count)[-count:]
 
 
-def pair_lag(strain: np.ndarray, gamma: float, gamma_s: float, params: StretchRowParams) -> np.ndarray:
-    """(R,) the fraction of its modelled motion the far end of each pair follows, for pairs at
-    ``strain`` (R,) (``|p_i - p_j| / rho_ij``) on an object at stretching ratio ``gamma``.
-
-    While the object is taut (:meth:`StretchRowParams.taut`), ``pair_follow`` for every pair. While it
-    is slack, from 1 (the model as it is) for a pair at or below its rest length down to
-    ``pair_follow`` at the pair rows' ``gamma_t' = gamma_s - pair_margin``, linear in the strain: a
-    pair lags as far as it is held taut. Measured (seeds 0-9, mean final task error; ``pair_follow``
-    0.5 on every pair whatever the stretch, against this): ``rope.matching_zig_path`` 0.097 -> 0.044 m
-    (cone-only controller 0.052; pulled by one end a slack rope on the table turns and drags along
-    instead of stretching its first edge, and the lag had held each gripper to about 2 mm per step
-    along the rope), ``cloth.passing_single_pole`` 18.24 -> 17.72, ``cloth.covering_two_cylinders``
-    18.25 -> 18.45, ``rope.wrapping_cylinder`` 13.16 -> 13.19. Not kept: the model as it is (1) on
-    every pair of a slack object: zig path 0.052 m, but the two cylinders 23.8 (seeds 10-19: 23.8,
-    cone-only 19.9); the strain ramp on every pair whatever the stretch: the pole's worst seed 8.4%
-    of its steps above gamma_s + 0.02.
-    """
-    if params.taut(gamma, gamma_s):
-        return np.full(np.shape(strain), params.pair_follow)
-    ramp = np.clip((np.asarray(strain) - 1.0) / max(gamma_s - params.pair_margin - 1.0, 1e-12), 0.0, 1.0)
-    return 1.0 - (1.0 - params.pair_follow) * ramp
-
-
 def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
-              d_max: float, params: StretchRowParams, gamma: float) -> StretchRows:
+              d_max: float, params: StretchRowParams) -> StretchRows:
     """Pair rows on the model-predicted change of the most strained pair lengths (module docstring).
 
     ``obstacle_distance``: (P,) signed distance of every point to the nearest (inflated) obstacle
-    [m], or None without obstacles. ``gamma``: the object's stretching ratio (:func:`pair_lag`).
+    [m], or None without obstacles.
     """
     top = _topology(scene)
     pairs = strained_pairs(scene, points, params.pair_count)
@@ -344,17 +319,16 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
     vec = points[j] - points[i]
     length = vector_norms(vec, axis=1)
     e = vec / np.maximum(length, 1e-12)[:, None]
-    s = length / scene.rest_geodesic[i, j]
-    gamma_t = scene.gamma_s - params.pair_margin
     # Predicted dl = e . (w_j D_j - w_i D_i) dq = -a . dq: the end farther from every grasp lags
-    # (w = follow: friction, mass), the other follows the model (w = 1, exactly the model's D).
-    follow = pair_lag(s, gamma, scene.gamma_s, params)
+    # (w = pair_follow: friction, mass), the other follows the model (w = 1, exactly the model's D).
     far_i = top["rho_near"][i] >= top["rho_near"][j]
-    w_j = np.where(far_i, 1.0, follow)
-    w_i = np.where(far_i, follow, 1.0)
+    w_j = np.where(far_i, 1.0, params.pair_follow)
+    w_i = np.where(far_i, params.pair_follow, 1.0)
     a = -np.einsum("rk,rkn->rn", e, w_j[:, None, None] * motion[inverse[:, 1]]
                    - w_i[:, None, None] * motion[inverse[:, 0]])
     block = vector_norms(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)  # sum_g |a_g|
+    s = length / scene.rest_geodesic[i, j]
+    gamma_t = scene.gamma_s - params.pair_margin
     rhs = np.minimum(params.kappa * length * (s - gamma_t) / s, params.pair_cap * d_max * block)
     # A pair the grippers cannot change (both ends held by one gripper, or both anchored) gets no row.
     keep = block > 1e-9

@@ -14,14 +14,7 @@ import dirigid_suite
 from controllers.constraints import build_constraints
 from controllers.models import DirectionalRigidity
 from controllers.projection import feasible_set
-from controllers.stretching_rows import (
-    StretchRowParams,
-    linear_motion,
-    pair_lag,
-    pair_rows,
-    path_rows,
-    strained_pairs,
-)
+from controllers.stretching_rows import StretchRowParams, linear_motion, pair_rows, path_rows, strained_pairs
 from dirigid_suite.metrics import stretch_ratio
 from dirigid_suite.transforms import quat_to_rot
 
@@ -87,7 +80,7 @@ def test_anchored_points_do_not_move_and_shield_what_lies_beyond():
 def test_pair_rows_skip_pairs_held_by_one_gripper_and_ask_to_shorten_only_when_strained():
     scene, obs = _reset("cloth", "passing_single_pole")
     points = np.asarray(obs["points"])
-    rows = pair_rows(scene, points, obs["gripper_pos"], None, scene.d_max, PARAMS, obs["stretch_ratio"])
+    rows = pair_rows(scene, points, obs["gripper_pos"], None, scene.d_max, PARAMS)
     assert len(rows.rhs) > 0
     assert np.all(np.linalg.norm(rows.rows, axis=1) > 1e-9)
     assert np.all(rows.rhs <= 0)  # at rest no pair is strained past gamma_s - pair_margin
@@ -97,9 +90,7 @@ def test_pair_rows_skip_pairs_held_by_one_gripper_and_ask_to_shorten_only_when_s
     stretched = points.copy()
     x0 = obs["gripper_pos"][0, 0]
     stretched[~held, 0] = x0 + 1.3 * (points[~held, 0] - x0)
-    gamma = stretch_ratio(stretched, scene.rest_geodesic)
-    assert PARAMS.taut(gamma, scene.gamma_s)
-    rows = pair_rows(scene, stretched, obs["gripper_pos"], None, scene.d_max, PARAMS, gamma)
+    rows = pair_rows(scene, stretched, obs["gripper_pos"], None, scene.d_max, PARAMS)
     assert np.any(rows.rhs > 0)
 
 
@@ -143,13 +134,12 @@ def test_relaxations_end_at_the_safety_rows_and_each_admits_what_it_claims():
             assert cons.feasible(np.zeros(12)), status  # ... so no motion satisfies them
 
 
-def test_with_pair_follow_zero_the_far_end_of_a_pair_stays_put_while_taut():
+def test_with_pair_follow_zero_the_far_end_of_a_pair_stays_put():
     scene, obs = _reset("cloth", "passing_single_pole")
     points, pos = np.asarray(obs["points"]), obs["gripper_pos"]
     params = dataclasses.replace(PARAMS, pair_follow=0.0)
     pairs = strained_pairs(scene, points, params.pair_count)
-    taut = scene.gamma_s  # over gamma_s - path_margin: the far ends lag
-    rows = pair_rows(scene, points, pos, None, scene.d_max, params, taut)
+    rows = pair_rows(scene, points, pos, None, scene.d_max, params)
     assert len(rows.rhs) == len(pairs)  # every pair has a moving end: none is dropped
     motion = linear_motion(scene, points, pos, np.zeros(scene.num_points, bool), params, np.arange(scene.num_points))
     near = np.stack([scene.rest_geodesic[:, h].min(axis=1) for h in scene.grasped], axis=1).min(axis=1)
@@ -160,24 +150,5 @@ def test_with_pair_follow_zero_the_far_end_of_a_pair_stays_put_while_taut():
         np.testing.assert_allclose(a, expected, atol=1e-15)
     # With the model as it is (pair_follow 1), a pair of two points moved alike by one gripper
     # predicts almost no change; with the far end lagging it predicts the near end's whole motion.
-    as_model = pair_rows(scene, points, pos, None, scene.d_max, dataclasses.replace(PARAMS, pair_follow=1.0), taut)
+    as_model = pair_rows(scene, points, pos, None, scene.d_max, dataclasses.replace(PARAMS, pair_follow=1.0))
     assert np.abs(rows.rows).sum() > np.abs(as_model.rows).sum()
-    # On a slack object (at or below gamma_s - path_margin) a pair at rest length follows the model:
-    # these pairs are within 0.6% of theirs, so their rows are within 4% of the model's.
-    slack = scene.gamma_s - params.path_margin
-    assert not params.taut(slack, scene.gamma_s)
-    slack_rows = pair_rows(scene, points, pos, None, scene.d_max, params, slack)
-    lag = 1.0 - pair_lag(np.linalg.norm(points[pairs[:, 1]] - points[pairs[:, 0]], axis=1)
-                         / scene.rest_geodesic[pairs[:, 0], pairs[:, 1]], slack, scene.gamma_s, params)
-    assert 0 < lag.max() < 0.04
-    gap = np.abs(slack_rows.rows - as_model.rows).sum()
-    assert gap < np.abs(rows.rows - as_model.rows).sum() * 0.04
-
-
-def test_a_pair_lags_as_far_as_it_is_held_taut():
-    gamma_s, params = 1.1667, dataclasses.replace(PARAMS, pair_follow=0.5)
-    gamma_t = gamma_s - params.pair_margin
-    taut, slack = gamma_s - params.path_margin + 1e-6, gamma_s - params.path_margin
-    strain = np.array([0.9, 1.0, 0.5 * (1.0 + gamma_t), gamma_t, 1.3])
-    np.testing.assert_allclose(pair_lag(strain, slack, gamma_s, params), [1.0, 1.0, 0.75, 0.5, 0.5])
-    np.testing.assert_array_equal(pair_lag(strain, taut, gamma_s, params), np.full(5, 0.5))
