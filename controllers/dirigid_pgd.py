@@ -20,7 +20,7 @@ from controllers.projection import feasible_set, project
 from controllers.registry import register
 from controllers.reversal import ReversalDamper
 from controllers.step_trust import StepTrust
-from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams, check_path_stretch, is_taut
+from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams, check_path_stretch
 from dirigid_suite.step_bound import StepBound
 
 # The paper's cone-only controller as ``make`` overrides: every option beyond the paper off (the
@@ -112,9 +112,9 @@ class DirigidParams:
         return problem, full
 
     def taut(self, scene, observation: dict) -> bool:
-        """Whether the object is taut (:func:`~controllers.stretching_rows.is_taut`: gamma over
-        ``gamma_s - path_margin``): the reversal damping and the trust region act only then."""
-        return is_taut(observation["stretch_ratio"], scene.gamma_s, self.path_margin)
+        """Whether the object is taut, gamma over ``gamma_s - path_margin`` (the path rows'
+        ``gamma_t``): the reversal damping and the trust region act only then."""
+        return float(observation["stretch_ratio"]) > scene.gamma_s - self.path_margin
 
     def trust(self) -> StepTrust:
         """A fresh trust region on the step bound (per episode)."""

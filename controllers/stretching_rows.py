@@ -70,17 +70,17 @@ class StretchRowParams:
         pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
         pair_follow: in a pair row, the end farther (in rest geodesic) from every grasp moves by this
-            fraction of its modelled motion (1: the model as it is). Measured and not kept (seeds
-            0-9, with the trust region counting only taut rises): on a slack object, a lag ramped
-            from none at a pair's rest length to ``pair_follow`` at ``gamma_t'`` took
-            ``rope.matching_zig_path`` from 0.086 to 0.044 m (cone-only 0.052), but the unseen
-            one-gripper pole drag (seeds 0-4) from 0.042 to 0.81 m and the drape on a box from 2.11
-            to 3.09, both swinging at full step near their goals. Measured on the cloth pole task
+            fraction of its modelled motion (1: the model as it is). Measured on the cloth pole task
             (seeds 0, 1, 2, 4, 6, rows alone): the most strained pair was a border edge two or three edges from a
             grasp, both ends modelled to move with the gripper, so its row asked for nothing while the
             cloth body lagged behind (friction, the pole) and the edge reached 1.22. Steps above
             gamma_s + 0.02 / mean final error: 1: 13-26 of 250 / 9.3; 0.75: <= 4% / 13.7; 0.5: 0-2% /
-            16.1; 0: 0 / 20.4.
+            16.1; 0: 0 / 20.4. Measured and not kept (seeds 0-9, with the trust region counting
+            only taut rises): on a slack object, a lag ramped from none at a pair's rest length to
+            ``pair_follow`` at ``gamma_t'`` took ``rope.matching_zig_path`` from 0.086 to 0.044 m
+            (cone-only 0.052), but the unseen one-gripper pole drag (seeds 0-4) from 0.042 to
+            0.81 m and the drape on a box from 2.11 to 3.09, both swinging at full step near their
+            goals.
         k_D, k_r: the directional-rigidity gains of the linearised model.
         path_stretch: the stretch a path row compares with ``gamma_t``: ``"path"``, the path's own
             ``L / L_0`` (``L_0`` its rest length), or ``"object"``, the object's gamma (module docstring).
@@ -100,12 +100,6 @@ class StretchRowParams:
 
     def __post_init__(self) -> None:
         check_path_stretch(self.path_stretch)
-
-
-def is_taut(gamma: float, gamma_s: float, path_margin: float) -> bool:
-    """Whether an object at stretching ratio ``gamma`` is taut: over ``gamma_s - path_margin`` (the
-    path rows' ``gamma_t``). The reversal damping and the trust region act only then."""
-    return float(gamma) > gamma_s - path_margin
 
 
 @dataclasses.dataclass(frozen=True)

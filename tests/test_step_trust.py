@@ -64,7 +64,7 @@ def test_after_rises_the_command_keeps_the_shrunk_bound(name):
     # The same state seen twice with a higher task error: while slack (at rest) the bound stays ...
     for rise in (1.0, 2.0):
         dq = ctrl(dict(obs, task_error=np.float64(obs["task_error"] + rise)))
-    assert np.linalg.norm(step.scale * dq.reshape(-1, 6), axis=1).max() > 0.9 * step.d_max
+    assert step.norms(dq).max() > 0.9 * step.d_max
     # ... and while taut (gamma over gamma_s - path_margin) each rise takes it one level down.
     taut = np.float64(env.task.scene.gamma_s)
     for rise in (3.0, 4.0):
