@@ -71,6 +71,9 @@ def test_every_task_is_registered_once(registered):
 @UNBOUNDED
 def test_check_env_passes_for_every_task(domain, task):
     env = gymnasium.make(env_id(domain, task), render_mode="rgb_array")
+    # check_env steps with actions it samples from the action space: seeded, the same actions every
+    # run (unseeded, one draw took a gripper out of the task bounds, and the task warned, run by run).
+    env.unwrapped.action_space.seed(0)
     check_env(env.unwrapped)  # also remakes it through env.spec: rendering and close checked
     env.close()
 
