@@ -39,6 +39,9 @@ def _settings(tol: float = 1e-10) -> clarabel.DefaultSettings:
     settings.max_threads = 1  # a dozen variables: threads only cost
     settings.tol_gap_abs = settings.tol_gap_rel = tol
     settings.tol_feas = tol
+    # Iterative refinement stays on (the default): measured on 126 subproblems of the cloth pole
+    # task, without it a solve took 27% less time, but answers broke their rows by up to 2e-8 m
+    # (past the 1e-9 m tightening, so repaired by projection) and some ended InsufficientProgress.
     settings.presolve_enable = False  # required for data updates (ConicQP); nothing to presolve here
     settings.input_sparse_dropzeros = False  # keep P's explicit zeros: its pattern must not change
     return settings

@@ -35,7 +35,12 @@ rope.wrapping_cylinder from swinging at full step on 96% of its steps. Counting 
 taut (seeds 0-9, on MuJoCo 4.2.0, mean final task error before -> after): the zig path's slack rope
 0.097 -> 0.086 m (cone-only 0.052), the two cylinders 18.25 -> 14.44 (16.45), the pole 18.24 ->
 18.27, the rope wrapping 13.16 (unchanged); the unseen one-gripper pole drag and drape on a box
-(seeds 0-4) 0.054 -> 0.042 m and 2.24 -> 2.11.
+(seeds 0-4) 0.054 -> 0.042 m and 2.24 -> 2.11. Measured and not kept, with the pair rows' lag
+ramped on a slack object (see ``StretchRowParams.pair_follow``): a slack object's rise counted
+from its fifth in a row (the zig path's, seeds 0 and 1, ran three at most). The zig path reached
+0.044 m (seeds 0-9), but the one-gripper drag still ran off (seeds 0-4: 0.67-1.19 m): past its
+goal (0.027 m at step 168, seed 0) the rope slid on round the pole, and the error kept rising
+while the bound held the step at 2% of itself; the drape ended at 2.49-2.82.
 """
 
 from __future__ import annotations

@@ -66,7 +66,10 @@ class StretchRowParams:
         pair_count: the most strained point pairs that get a pair row.
         pair_margin: ``gamma_t' = gamma_s - pair_margin`` for the pair rows (cloth pole task, seeds 2, 4,
             7, steps above gamma_s + 0.02 of 250: 34/29/40 at 0.005, 13/5/8 at 0.012, 8/-/2 at 0.02
-            with a higher task error; 0.015 between).
+            with a higher task error; 0.015 between). A larger margin buys no headroom against one
+            seed's excursion (seeds 0-9 on MuJoCo 4.2.0, worst seed's steps above / max gamma / mean
+            final error: 0/1.186/18.27 at 0.015, 17/1.202/18.34 at 0.02, 18/1.197/18.24 at 0.025,
+            both on seed 2, whose gamma climbs with every row met: the linear prediction misses it).
         pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
         pair_follow: in a pair row, the end farther (in rest geodesic) from every grasp moves by this
