@@ -82,8 +82,14 @@ class StretchRowParams:
             only taut rises): on a slack object, a lag ramped from none at a pair's rest length to
             ``pair_follow`` at ``gamma_t'`` took ``rope.matching_zig_path`` from 0.086 to 0.044 m
             (cone-only 0.052), but the unseen one-gripper pole drag (seeds 0-4) from 0.042 to
-            0.81 m and the drape on a box from 2.11 to 3.09, both swinging at full step near their
-            goals.
+            0.81 m and the drape on a box from 2.11 to 3.09: the lag had been the one brake on a
+            slack object's pull (seed 0 of the drag reached 0.027 m at step 168, then pulled on at
+            0.6-0.7 of the bound, consecutive commands alike, as the rope slid past its targets).
+            Also not kept (seeds 0-9): the model as it is (1) on every pair with a grasped end:
+            zig path 0.077 m, the pole's max gamma 1.206; the far end held still on an
+            over-strained pair (the lag growing from ``pair_follow`` at ``gamma_t'`` to a fixed end
+            at gamma_s): the pole's worst seed went from 0 to 9 steps above gamma_s + 0.02 while
+            its failing robustness runs barely moved (``pair_margin`` 0.01125, seed 6: 37 -> 34).
         k_D, k_r: the directional-rigidity gains of the linearised model.
         path_stretch: the stretch a path row compares with ``gamma_t``: ``"path"``, the path's own
             ``L / L_0`` (``L_0`` its rest length), or ``"object"``, the object's gamma (module docstring).
