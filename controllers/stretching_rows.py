@@ -30,6 +30,16 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   from every grasp is taken to follow its modelled motion only by ``pair_follow`` (the object's
   far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row.
 
+Where the rows fall short, measured (``cloth.passing_single_pole``, MuJoCo 4.2.0): gamma is nearly
+always reached on an edge next to a grasp (the corner edges 1-2 and 18-19, seeds 4 and 6), and that
+edge's row is always among the rows. Above gamma 1.17 its row predicted a shortening of 0.8 mm per
+step on average where the edge lengthened by 0.02 mm: the edge's length is set by the cloth's
+tension, and its far end follows the grasp. Over all pair rows the predicted and the actual change
+correlate at 0.36-0.41. Also measured and not kept: one more row per gripper on the most stretched
+rest path from its grasp to an anchor (the path rows' formula with the far end fixed). The failing
+robustness runs on seeds 1, 6 and 8 fell to 0-13 steps above gamma_s + 0.02, but seed 4 rose to 26
+at the defaults (from 0).
+
 Everything here is NumPy on the observation and the static scene.
 """
 
