@@ -93,8 +93,9 @@ class StretchRowParams:
             ``pair_follow`` at ``gamma_t'`` took ``rope.matching_zig_path`` from 0.086 to 0.044 m
             (cone-only 0.052), but the unseen one-gripper pole drag (seeds 0-4) from 0.042 to
             0.81 m and the drape on a box from 2.11 to 3.09: the lag had been the one brake on a
-            slack object's pull (seed 0 of the drag reached 0.027 m at step 168, then pulled on at
-            0.6-0.7 of the bound, consecutive commands alike, as the rope slid past its targets).
+            slack object's pull (seed 0 of the drag reached 0.021 m at step 130, then pulled on, up
+            to the whole bound and consecutive commands alike, as the rope slid past its targets:
+            4.9 m by step 290).
             Also not kept (seeds 0-9): the model as it is (1) on every pair with a grasped end:
             zig path 0.077 m, the pole's max gamma 1.206; the far end held still on an
             over-strained pair (the lag growing from ``pair_follow`` at ``gamma_t'`` to a fixed end
