@@ -31,14 +31,14 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row.
 
 Where the rows fall short, measured (``cloth.passing_single_pole``, MuJoCo 4.2.0): gamma is nearly
-always reached on an edge next to a grasp (the corner edges 1-2 and 18-19, seeds 4 and 6), and that
-edge's row is always among the rows. Above gamma 1.17 its row predicted a shortening of 0.8 mm per
-step on average where the edge lengthened by 0.02 mm: the edge's length is set by the cloth's
-tension, and its far end follows the grasp. Over all pair rows the predicted and the actual change
-correlate at 0.36-0.41. Also measured and not kept: one more row per gripper on the most stretched
-rest path from its grasp to an anchor (the path rows' formula with the far end fixed). The failing
-robustness runs on seeds 1, 6 and 8 fell to 0-13 steps above gamma_s + 0.02, but seed 4 rose to 26
-at the defaults (from 0).
+always reached on an edge next to a grasp (the corner edges 1-2 and 18-19: seed 4 at the defaults,
+seed 6 at ``path_margin=0.03``), and that edge's row is always among the rows. Above gamma 1.17 its
+row predicted a shortening of 0.8 mm per step on average where the edge lengthened by 0.02 mm: the
+edge's length is set by the cloth's tension, and its far end follows the grasp. Over all pair rows
+the predicted and the actual change correlate at 0.36-0.41. Also measured and not kept: one more
+row per gripper on the most stretched rest path from its grasp to an anchor (the path rows'
+formula with the far end fixed). The failing robustness runs on seeds 1, 6 and 8 fell to 0-13
+steps above gamma_s + 0.02, but seed 4 rose to 26 at the defaults (from 0).
 
 Everything here is NumPy on the observation and the static scene.
 """
@@ -79,7 +79,7 @@ class StretchRowParams:
             with a higher task error; 0.015 between). A larger margin buys no headroom against one
             seed's excursion (seeds 0-9 on MuJoCo 4.2.0, worst seed's steps above / max gamma / mean
             final error: 0/1.186/18.27 at 0.015, 17/1.202/18.34 at 0.02, 18/1.197/18.24 at 0.025,
-            both on seed 2, whose gamma climbs with every row met: the linear prediction misses it).
+            both on seed 2, with every row met: see the module docstring on where the rows fall short).
         pair_cap: a pair row asks for at most ``pair_cap * d_max * sum_g |a_g|``.
         anchor_distance: points nearer than this to an obstacle anchor the model's weights [m].
         pair_follow: in a pair row, the end farther (in rest geodesic) from every grasp moves by this
