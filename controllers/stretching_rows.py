@@ -51,7 +51,8 @@ import functools
 import numpy as np
 from scipy.spatial import distance
 
-from controllers.motion import point_motion_map, vector_norms
+from controllers import stretching_kernels as kernels
+from controllers.motion import vector_norms
 from controllers.rest_paths import grasp_pairs
 
 STRETCHING_MODES = ("rows", "cone")
@@ -156,31 +157,27 @@ def _topology(scene) -> dict:
     ends = np.sort(one_end, axis=1)
     return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "rho_near": rho_g.min(axis=1), "grasped": grasped,
             "one_end": one_end,
-            "one_end_keys": ends[:, 0] * scene.num_points + ends[:, 1],
-            "pair_keys": iu[0] * scene.num_points + iu[1], "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
+            "one_end_set": frozenset((ends[:, 0] * scene.num_points + ends[:, 1]).tolist()),
+            "pair_keys": iu[0] * scene.num_points + iu[1], "pair_index": iu,
+            "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
 
 
 def path_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, gamma: float, d_max: float,
               params: StretchRowParams) -> StretchRows:
     """One path row per gripper pair (empty with one gripper); ``gamma`` is the object's, used
-    with ``params.path_stretch == "object"``."""
+    with ``params.path_stretch == "object"``. Computed by
+    :func:`controllers.stretching_kernels.path_row`."""
     top = _topology(scene)
-    n = 6 * scene.num_grippers
+    points, gripper_pos = np.asarray(points, float), np.asarray(gripper_pos, float)
     gamma_t = scene.gamma_s - params.path_margin
+    own, cap = params.path_stretch == "path", params.path_cap * d_max
     rows, rhs = [], []
     for g, k, path, rest_length in top["paths"]:
-        seg = np.diff(points[path], axis=0)
-        lengths = vector_norms(seg, axis=1)
-        if len(path) < 2 or lengths[0] < 1e-12 or lengths[-1] < 1e-12:
-            continue
-        length = float(lengths.sum())
-        u_g, u_k = seg[0] / lengths[0], -seg[-1] / lengths[-1]  # into the path, from each end
-        row = np.zeros(n)
-        row[6 * g : 6 * g + 6] = u_g @ point_motion_map(points[path[0]] - gripper_pos[g])
-        row[6 * k : 6 * k + 6] = u_k @ point_motion_map(points[path[-1]] - gripper_pos[k])
-        rows.append(row)
-        stretch = length / rest_length if params.path_stretch == "path" else gamma
-        rhs.append(min(params.kappa * length * (stretch - gamma_t) / stretch, params.path_cap * d_max))
+        ok, row, value = kernels.path_row(points, gripper_pos, path, g, k, rest_length, own, float(gamma),
+                                          params.kappa, gamma_t, cap)
+        if ok:
+            rows.append(row)
+            rhs.append(value)
     if not rows:
         return StretchRows.empty(scene.num_grippers)
     return StretchRows(np.array(rows), np.array(rhs), ("path",) * len(rows))
@@ -194,16 +191,17 @@ def linear_motion(scene, points: np.ndarray, gripper_pos: np.ndarray, anchors: n
     stay where they are and weigh as one more, fixed, "gripper" in the inverse-geodesic weights.
     """
     static = _motion_static(scene, params.k_r)
-    held = static["held"][which]  # (W, G)
     num_g = scene.num_grippers
     anchored = np.flatnonzero(anchors)
     if anchored.size:
         theta = _anchored_theta(scene, static, which, anchors, anchored)
     else:  # no anchor: the weights are the scene's (inv_a = 0 adds nothing)
         theta = static["theta"][which]
-    d = vector_norms(points[static["nearest"][which]] - points[which][:, None, :], axis=2)  # (W, G)
-    beta = np.where(held, 1.0, np.minimum(1.0, d / static["safe_rho"][which]) ** params.k_D)
-    lever = points[which][:, None, :] - gripper_pos[None]  # (W, G, 3)
+    at = points[which]
+    d = vector_norms(points[static["nearest"][which]] - at[:, None, :], axis=2)  # (W, G)
+    beta = np.minimum(1.0, d / static["safe_rho"][which]) ** params.k_D
+    beta[static["held"][which]] = 1.0
+    lever = at[:, None, :] - gripper_pos[None]  # (W, G, 3)
     lever *= (theta * static["w_r"][which])[..., None]  # scaled by the rotation weight
     x, y, z = lever[..., 0], lever[..., 1], lever[..., 2]
     trans = theta * beta  # (W, G)
@@ -217,9 +215,11 @@ def linear_motion(scene, points: np.ndarray, gripper_pos: np.ndarray, anchors: n
 def _motion_static(scene, k_r: float) -> dict:
     """The command- and state-independent parts of :func:`linear_motion`, per point (P, G), from the
     rest geodesic ``rho_g`` [m] to each gripper's grasp: ``held``, the inverse-geodesic weights ``inv``
-    [1/m] and, without anchors, ``theta``; the rotation weight ``w_r = exp(-k_r rho_g)``; ``safe_rho``
-    [m] (1 where held) and each gripper's nearest grasped vertex. Element-wise the same operations as
-    on a subset of the points, so indexing them gives the same numbers bit for bit."""
+    [1/m] and their sum over grippers ``inv_sum`` (P,), and, without anchors, ``theta``; the rotation
+    weight ``w_r = exp(-k_r rho_g)``; ``safe_rho`` [m] (1 where held) and each gripper's nearest
+    grasped vertex; ``any_held`` (P,) and ``held_theta``, a grasped point's weights (wholly its
+    gripper's). Element-wise (or row-wise) the same operations as on a subset of the points, so
+    indexing them gives the same numbers bit for bit."""
     top = _topology(scene)
     rho_g = top["rho_g"]
     held = rho_g <= 0.0
@@ -230,8 +230,12 @@ def _motion_static(scene, k_r: float) -> dict:
         theta = inv / inv.sum(axis=1)[:, None]
     theta[~np.isfinite(theta)] = 0.0
     _hold_wholly(theta, held)
-    return {"held": held, "safe_rho": safe_rho, "inv": inv, "theta": theta,
-            "w_r": np.exp(-k_r * rho_g), "nearest": top["nearest"]}
+    any_held = held.any(axis=1)
+    held_theta = np.zeros(held.shape)
+    held_theta[any_held] = held[any_held] / held[any_held].sum(axis=1, keepdims=True)
+    return {"held": held, "safe_rho": safe_rho, "inv": inv, "inv_sum": inv.sum(axis=1), "theta": theta,
+            "w_r": np.exp(-k_r * rho_g), "nearest": top["nearest"], "any_held": any_held,
+            "held_theta": held_theta}
 
 
 def _hold_wholly(theta: np.ndarray, held: np.ndarray) -> np.ndarray:
@@ -244,14 +248,15 @@ def _hold_wholly(theta: np.ndarray, held: np.ndarray) -> np.ndarray:
 def _anchored_theta(scene, static: dict, which: np.ndarray, anchors: np.ndarray, anchored: np.ndarray) -> np.ndarray:
     """(W, G) inverse-geodesic weights of the points ``which`` with the ``anchored`` points (indices,
     non-empty) as one more, fixed, "gripper": anchors (not grasped) do not move."""
-    held, inv = static["held"][which], static["inv"][which]
-    rho_a = scene.rest_geodesic[np.ix_(which, anchored)].min(axis=1)
+    rho_a = np.minimum.reduce(scene.rest_geodesic[which][:, anchored], axis=1)
     with np.errstate(divide="ignore"):
-        inv_a = np.where(rho_a > 0, 1.0 / np.maximum(rho_a, 1e-300), np.inf)
-        theta = inv / (inv.sum(axis=1) + inv_a)[:, None]
+        inv_a = 1.0 / rho_a  # inf where the point is an anchor itself (rho 0)
+    theta = static["inv"][which] / (static["inv_sum"][which] + inv_a)[:, None]
     theta[~np.isfinite(theta)] = 0.0
-    any_held = _hold_wholly(theta, held)
-    theta[anchors[which] & ~any_held] = 0.0
+    # Grasped points wholly their gripper's; other anchors do not move.
+    any_held = static["any_held"][which]
+    theta[anchors[which]] = 0.0
+    theta[any_held] = static["held_theta"][which[any_held]]
     return theta
 
 
@@ -266,17 +271,21 @@ def _motion_layout(num_g: int) -> np.ndarray:
 
 
 def strained_pairs(scene, points: np.ndarray, count: int) -> np.ndarray:
-    """(<= count + E1, 2) point pairs ``i < j``: the ``count`` most strained (by ``|p_i - p_j| /
-    rho_ij``) and the structural edges with exactly one end grasped."""
+    """(<= count + E1, 2) point pairs ``i < j``, in order: the ``count`` most strained (by ``|p_i - p_j|
+    / rho_ij``) and the structural edges with exactly one end grasped."""
     top = _topology(scene)
     n = scene.num_points
-    keys = [top["one_end_keys"]]
+    keys = top["one_end_set"]
     if count > 0:
-        strain = distance.pdist(points)
-        strain *= top["inv_rho"]
-        keys.append(top["pair_keys"][_most_strained(strain, count)])
-    keys = np.unique(np.concatenate(keys))
-    return np.stack([keys // n, keys % n], axis=1)
+        inv_rho = top["inv_rho"]
+        if count < len(inv_rho):
+            strain, most, unique = kernels.strain_top(np.ascontiguousarray(points.T, float), inv_rho, count)
+            if not unique:  # a tie at the cut (or a NaN): the set argpartition picks, as before
+                most = _most_strained(strain, count)
+        else:
+            most = np.arange(len(inv_rho))
+        keys = keys.union(top["pair_keys"][most].tolist())
+    return np.array([divmod(key, n) for key in sorted(keys)], dtype=np.int64).reshape(-1, 2)
 
 
 # Below this many pairs a partial sort of all of them is as cheap as the threshold of _most_strained.
@@ -318,32 +327,30 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
 
     ``obstacle_distance``: (P,) signed distance of every point to the nearest (inflated) obstacle
     [m], or None without obstacles.
+
+    With ``D_i`` the linearised model's motion of point ``i`` (:func:`linear_motion`, the anchors
+    those nearer than ``anchor_distance`` to an obstacle and not grasped), ``e`` the unit vector from
+    ``p_i`` to ``p_j`` and ``l`` its length: the predicted ``dl = e . (w_j D_j - w_i D_i) dq = -a . dq``,
+    where the end farther from every grasp lags (``w = pair_follow``: friction, mass) and the other
+    follows the model (``w = 1``). Computed by :func:`controllers.stretching_kernels.pair_row_values`.
     """
     top = _topology(scene)
+    points = np.asarray(points, float)
     pairs = strained_pairs(scene, points, params.pair_count)
     if len(pairs) == 0:
         return StretchRows.empty(scene.num_grippers)
-    anchors = np.zeros(scene.num_points, bool)
-    if obstacle_distance is not None:
+    if obstacle_distance is None:
+        anchors = np.zeros(scene.num_points, bool)
+    else:
         anchors = (obstacle_distance < params.anchor_distance) & ~top["grasped"]
-    which = np.unique(pairs)
-    motion = linear_motion(scene, points, gripper_pos, anchors, params, which)
-    inverse = np.searchsorted(which, pairs)  # np.unique's inverse: which is sorted and holds every end
-    i, j = pairs[:, 0], pairs[:, 1]
-    vec = points[j] - points[i]
-    length = vector_norms(vec, axis=1)
-    e = vec / np.maximum(length, 1e-12)[:, None]
-    # Predicted dl = e . (w_j D_j - w_i D_i) dq = -a . dq: the end farther from every grasp lags
-    # (w = pair_follow: friction, mass), the other follows the model (w = 1, exactly the model's D).
-    far_i = top["rho_near"][i] >= top["rho_near"][j]
-    w_j = np.where(far_i, 1.0, params.pair_follow)
-    w_i = np.where(far_i, params.pair_follow, 1.0)
-    a = -np.einsum("rk,rkn->rn", e, w_j[:, None, None] * motion[inverse[:, 1]]
-                   - w_i[:, None, None] * motion[inverse[:, 0]])
-    block = vector_norms(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)  # sum_g |a_g|
-    s = length / scene.rest_geodesic[i, j]
-    gamma_t = scene.gamma_s - params.pair_margin
-    rhs = np.minimum(params.kappa * length * (s - gamma_t) / s, params.pair_cap * d_max * block)
+    static = _motion_static(scene, params.k_r)
+    rows, rhs, block = kernels.pair_row_values(
+        points, np.asarray(gripper_pos, float), pairs, anchors, scene.rest_geodesic, static["held"],
+        static["safe_rho"], static["inv"], static["inv_sum"], static["theta"], static["w_r"], static["nearest"],
+        static["any_held"], static["held_theta"], top["rho_near"], params.k_D, params.pair_follow, params.kappa,
+        scene.gamma_s - params.pair_margin, params.pair_cap * d_max)
     # A pair the grippers cannot change (both ends held by one gripper, or both anchored) gets no row.
     keep = block > 1e-9
-    return StretchRows(a[keep], rhs[keep], ("pair",) * int(keep.sum()))
+    if not keep.all():
+        rows, rhs = rows[keep], rhs[keep]
+    return StretchRows(rows, rhs, ("pair",) * len(rhs))
