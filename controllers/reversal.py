@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.motion import vector_norms
 from controllers.projection import project
 
 
@@ -51,12 +52,17 @@ class ReversalDamper:
             step = cons.step
             z = (dq.reshape(-1, 6) * step.scale)
             zp = (self.previous.reshape(-1, 6) * step.scale)
-            norms, prev = np.linalg.norm(z, axis=1), np.linalg.norm(zp, axis=1)
+            norms, prev = vector_norms(z, axis=1), vector_norms(zp, axis=1)
             # Only a full-step reversal counts (both commands over half the bound): small corrections
             # near a goal turn back too, and damping them stalled the last centimetres of a task.
             big = 0.5 * step.d_max
-            cos = np.einsum("gk,gk->g", z, zp) / np.maximum(norms * prev, 1e-300)
-            turned = taut and bool(np.any((cos < -0.5) & (norms > big) & (prev > big * self.scale)))
+            if taut:  # compared per gripper as Python floats (the same doubles, cheaper than arrays)
+                cos = np.einsum("gk,gk->g", z, zp) / np.maximum(norms * prev, 1e-300)
+                floor = big * self.scale
+                turned = any(c < -0.5 and a > big and b > floor
+                             for c, a, b in zip(cos.tolist(), norms.tolist(), prev.tolist(), strict=True))
+            else:
+                turned = False
             self.scale = self.scale * self.shrink if turned else min(1.0, self.scale / self.shrink)
             if self.scale < 1.0:
                 limit = self.scale * step.d_max

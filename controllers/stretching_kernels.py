@@ -68,6 +68,25 @@ def strain_top(coords: np.ndarray, inv_rho: np.ndarray, count: int):
 
 
 @numba.njit(cache=True)
+def merged_pairs(keys: np.ndarray, extra: np.ndarray, n: int) -> np.ndarray:
+    """(R, 2) pairs ``(k // n, k % n)`` of the sorted union of ``keys`` (sorted, unique) and ``extra``."""
+    more = np.sort(extra)
+    out = np.empty((keys.size + more.size, 2), np.int64)
+    a = b = r = 0
+    while a < keys.size or b < more.size:
+        if b == more.size or (a < keys.size and keys[a] <= more[b]):
+            key = keys[a]
+            a += 1
+        else:
+            key = more[b]
+            b += 1
+        if r == 0 or key != out[r - 1, 0] * n + out[r - 1, 1]:
+            out[r, 0], out[r, 1] = key // n, key % n
+            r += 1
+    return out[:r].copy()
+
+
+@numba.njit(cache=True)
 def _point_motion(p, points, gripper_pos, has_anchor, anchors, anchored, rest_geodesic, held, safe_rho, inv,
                   inv_sum, theta_static, w_r, nearest, any_held, held_theta, k_D, out):
     """:func:`controllers.stretching_rows.linear_motion` of point ``p`` into ``out`` (3, 6G), zeroed."""

@@ -157,7 +157,7 @@ def _topology(scene) -> dict:
     ends = np.sort(one_end, axis=1)
     return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "rho_near": rho_g.min(axis=1), "grasped": grasped,
             "one_end": one_end,
-            "one_end_set": frozenset((ends[:, 0] * scene.num_points + ends[:, 1]).tolist()),
+            "one_end_keys": np.unique(ends[:, 0] * scene.num_points + ends[:, 1]), "free": ~grasped,
             "pair_keys": iu[0] * scene.num_points + iu[1], "pair_index": iu,
             "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
 
@@ -274,18 +274,17 @@ def strained_pairs(scene, points: np.ndarray, count: int) -> np.ndarray:
     """(<= count + E1, 2) point pairs ``i < j``, in order: the ``count`` most strained (by ``|p_i - p_j|
     / rho_ij``) and the structural edges with exactly one end grasped."""
     top = _topology(scene)
-    n = scene.num_points
-    keys = top["one_end_set"]
-    if count > 0:
-        inv_rho = top["inv_rho"]
-        if count < len(inv_rho):
-            strain, most, unique = kernels.strain_top(np.ascontiguousarray(points.T, float), inv_rho, count)
-            if not unique:  # a tie at the cut (or a NaN): the set argpartition picks, as before
-                most = _most_strained(strain, count)
-        else:
-            most = np.arange(len(inv_rho))
-        keys = keys.union(top["pair_keys"][most].tolist())
-    return np.array([divmod(key, n) for key in sorted(keys)], dtype=np.int64).reshape(-1, 2)
+    keys = top["one_end_keys"]
+    if count <= 0:
+        return kernels.merged_pairs(keys, keys[:0], scene.num_points)
+    inv_rho = top["inv_rho"]
+    if count < len(inv_rho):
+        strain, most, unique = kernels.strain_top(np.ascontiguousarray(np.transpose(points), float), inv_rho, count)
+        if not unique:  # a tie at the cut (or a NaN): the set argpartition picks, as before
+            most = _most_strained(strain, count)
+    else:
+        most = np.arange(len(inv_rho))
+    return kernels.merged_pairs(keys, top["pair_keys"][most], scene.num_points)
 
 
 # Below this many pairs a partial sort of all of them is as cheap as the threshold of _most_strained.
@@ -342,7 +341,7 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
     if obstacle_distance is None:
         anchors = np.zeros(scene.num_points, bool)
     else:
-        anchors = (obstacle_distance < params.anchor_distance) & ~top["grasped"]
+        anchors = (obstacle_distance < params.anchor_distance) & top["free"]
     static = _motion_static(scene, params.k_r)
     rows, rhs, block = kernels.pair_row_values(
         points, np.asarray(gripper_pos, float), pairs, anchors, scene.rest_geodesic, static["held"],

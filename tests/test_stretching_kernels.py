@@ -25,7 +25,7 @@ def _reference_pair_rows(scene, points, gripper_pos, obstacle_distance, d_max, p
     n = scene.num_points
     strain = distance.pdist(points) * top["inv_rho"]
     most = np.argpartition(strain, len(strain) - params.pair_count)[-params.pair_count :]
-    keys = np.unique(np.concatenate([np.array(sorted(top["one_end_set"]), dtype=np.int64), top["pair_keys"][most]]))
+    keys = np.unique(np.concatenate([top["one_end_keys"], top["pair_keys"][most]]))
     pairs = np.stack([keys // n, keys % n], axis=1)
     anchors = np.zeros(n, bool)
     if obstacle_distance is not None:
