@@ -63,14 +63,23 @@ def strain_top(coords: np.ndarray, inv_rho: np.ndarray, count: int):
                 best[k], where[k] = best[k - 1], where[k - 1]
                 k -= 1
             best[k], where[k] = v, c
-    unique = np.isfinite(coords).all() and best[count - 1] > best[count]
+    unique = best[count - 1] > best[count]
+    for v in coords.ravel():
+        if not math.isfinite(v):
+            unique = False
     return strain, where[:count].copy(), unique
 
 
 @numba.njit(cache=True)
 def merged_pairs(keys: np.ndarray, extra: np.ndarray, n: int) -> np.ndarray:
     """(R, 2) pairs ``(k // n, k % n)`` of the sorted union of ``keys`` (sorted, unique) and ``extra``."""
-    more = np.sort(extra)
+    more = extra.copy()
+    for a in range(1, more.size):  # a handful: insertion sort
+        key, b = more[a], a - 1
+        while b >= 0 and more[b] > key:
+            more[b + 1] = more[b]
+            b -= 1
+        more[b + 1] = key
     out = np.empty((keys.size + more.size, 2), np.int64)
     a = b = r = 0
     while a < keys.size or b < more.size:
@@ -134,8 +143,16 @@ def pair_row_values(points, gripper_pos, pairs, anchors, rest_geodesic, held, sa
     """
     num_r, num_g = pairs.shape[0], gripper_pos.shape[0]
     n = 6 * num_g
-    anchored = np.flatnonzero(anchors)
-    has_anchor = anchored.size > 0
+    count = 0
+    for flag in anchors:
+        count += flag
+    anchored = np.empty(count, np.int64)
+    count = 0
+    for p in range(anchors.size):
+        if anchors[p]:
+            anchored[count] = p
+            count += 1
+    has_anchor = count > 0
     rows, rhs, block = np.empty((num_r, n)), np.empty(num_r), np.empty(num_r)
     d_i, d_j = np.empty((3, n)), np.empty((3, n))
     for r in range(num_r):
