@@ -40,7 +40,9 @@ row per gripper on the most stretched rest path from its grasp to an anchor (the
 formula with the far end fixed). The failing robustness runs on seeds 1, 6 and 8 fell to 0-13
 steps above gamma_s + 0.02, but seed 4 rose to 26 at the defaults (from 0).
 
-Everything here is NumPy on the observation and the static scene.
+Everything here works on the observation and the static scene. The path and pair rows' arithmetic
+runs as loops compiled by Numba (:mod:`controllers.stretching_kernels`), in the order of operations
+of the NumPy formulas they replaced, so that every row is the same number bit for bit.
 """
 
 from __future__ import annotations
