@@ -1,17 +1,24 @@
-"""Compiled loops of the pair rows (:func:`controllers.stretching_rows.pair_rows`).
+"""Compiled loops of the stretching rows (:func:`controllers.stretching_rows.pair_rows` and
+:func:`~controllers.stretching_rows.path_rows`).
 
 A pair row is a handful of floating-point operations on a few dozen points, but written as NumPy
 array expressions it took about 60 calls of 2-5 us each, and the most strained pairs of a cloth one
-pass over 37 000 pairs plus a partial sort: 200 us (rope) to 400 us (cloth) per controller call,
-most of what ``dirigid`` costs beyond the paper's cone-only controller. Here the same operations run
-as loops compiled by Numba, **in the same order as the NumPy expressions they replace**, so that every
-number is the same bit for bit (``tests/test_fast_paths.py`` compares them with the NumPy formulas):
+pass over 37 000 pairs plus a partial sort: 250-290 us (ropes) to 420-480 us (cloths) per controller
+call, most of what ``dirigid`` cost beyond the paper's cone-only controller. Here the same operations
+run as loops compiled by Numba, **in the same order as the NumPy expressions they replace**, so that
+every number is the same bit for bit (``tests/test_stretching_kernels.py`` compares them with the
+NumPy formulas):
 
 - a distance is ``sqrt((dx^2 + dy^2) + dz^2)``, as ``scipy.spatial.distance.pdist`` and
   :func:`controllers.motion.vector_norms` sum the squares;
 - a contraction over the 3 coordinates starts from 0 and adds the products in order, as
-  ``np.einsum("rk,rkn->rn")`` does, so that the zeros of the motion pattern keep their signs;
+  ``np.einsum("rk,rkn->rn")`` and ``u @ point_motion_map(r)`` do, so that the zeros of the motion
+  pattern keep their signs;
+- a path's length is NumPy's pairwise sum (:func:`_pairwise_sum`);
 - Numba compiles without fast-math: no reassociation and no fused multiply-adds.
+
+The model and the obstacle geometry are not compiled this way: their products are NumPy matmuls,
+which run in BLAS kernels with fused multiply-adds in an order a loop here cannot reproduce.
 
 Compiled on first use and cached on disk (``cache=True``); nothing is compiled at import.
 """
