@@ -26,6 +26,7 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
+from controllers import dual_bounds
 from controllers.constraints import ConstraintSet
 from dirigid_suite.step_bound import StepBound
 
@@ -213,7 +214,6 @@ class ConicQP:
         self._a_values, self._b = values, b
         self._a_lin, self._a_soc = a[: len(self._lin)], a[len(b) - len(self._soc_rows) :]
         self._new_rows = True
-        self._dual = None  # lower_bound's terms depend on the rows
 
     def solve(self, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray | None, str]:
         """``argmin 1/2 x' P x + q' x`` over the set (scaled units).
@@ -246,7 +246,7 @@ class ConicQP:
             return None, "infeasible"
         if solution.status not in _SOLVED:
             return None, f"clarabel: {solution.status}"
-        self._z, self._dual = np.asarray(solution.z, float), None
+        self._z = np.asarray(solution.z, float)
         return np.asarray(solution.x, float), "ok"
 
     def lower_bound(self, p: np.ndarray, q: np.ndarray) -> float:
@@ -256,38 +256,30 @@ class ConicQP:
         bound, for any data): the linear and stretching rows keep their linear term ``z'(A x - b)``;
         each step-bound SOC ``|S x_g| <= r`` becomes the quadratic ``lam/2 (|S x_g|^2 - r^2) <= 0``
         with ``lam = z_0 d_max / r`` (equal gradients on the boundary), which keeps the relaxed
-        Hessian ``P + sum lam S^2`` well conditioned where ``P`` is nearly singular. -inf before any solve.
+        Hessian ``P + sum lam S^2`` well conditioned where ``P`` is nearly singular. -inf before any
+        solve. Computed by :func:`controllers.dual_bounds.previous_dual_bound`.
         """
         if self._z is None:
             return -np.inf
-        if self._dual is None:
-            self._dual = self._dual_terms()
-        diag, atz, const = self._dual
-        k = np.asarray(p, float) + np.diag(diag)
-        rho = np.asarray(q, float) + atz
-        try:
-            y = np.linalg.solve(k, rho)
-        except np.linalg.LinAlgError:
-            return -np.inf
-        return const - 0.5 * float(rho @ y)
+        return dual_bounds.previous_dual_bound(
+            np.asarray(p, float), np.asarray(q, float), self._z, self._lin, self._soc_rows, self._step_heads,
+            self._rot_heads, self._a_lin, self._a_soc, self._b, self._scale2, self._d, self._radius, self._rot_radius)
 
-    def _dual_terms(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """The data-independent part of :meth:`lower_bound` for the stored dual and constraint rows:
-        the relaxed Hessian's diagonal (n,), ``A_o' z_o`` (n,) and the constant."""
-        z = self._z
-        z_lin = np.maximum(z[self._lin], 0.0)  # into the dual cones: the non-negative orthant
-        z_soc = z[self._soc_rows].reshape(-1, 4)  # and the (self-dual) SOCs, radially
-        head = np.maximum(z_soc[:, 0], 0.0)
-        tail = np.sqrt(np.einsum("kj,kj->k", z_soc[:, 1:], z_soc[:, 1:]))
-        z_soc = np.hstack([head[:, None], z_soc[:, 1:] * np.minimum(1.0, head / np.maximum(tail, 1e-300))[:, None]])
-        lam = np.maximum(z[self._step_heads], 0.0) * (self._d / self._radius)
-        lam_rot = np.maximum(z[self._rot_heads], 0.0) * (self._d / self._rot_radius)
-        diag = np.outer(lam, self._scale2)
-        diag[:, 3:] += lam_rot[:, None]
-        atz = self._a_lin.T @ z_lin + self._a_soc.T @ z_soc.ravel()
-        const = -float(self._b[self._lin] @ z_lin) - 0.5 * (float(lam.sum()) * self._radius**2
-                                                             + float(lam_rot.sum()) * self._rot_radius**2)
-        return diag.ravel(), atz, const
+    def refit_lower_bound(self, p: np.ndarray, q: np.ndarray, x: np.ndarray) -> float:
+        """:meth:`lower_bound` with the multipliers fitted at the feasible point ``x`` instead of taken
+        from the last solve (whose data were the previous Gauss-Newton model's): -inf before any solve.
+
+        The constraints tight at ``x`` (within 1e-6 of their boundary) and every step and rotation
+        bound get multipliers by least squares on the stationarity ``P x + q + A' z + sum lam S^2 x_g
+        = 0``, clipped into the dual cones (a stretching SOC's along its boundary normal at ``x``):
+        :func:`controllers.dual_bounds.refitted_bound`. Any such multipliers give a valid bound, and
+        when ``x`` solves the new subproblem too, a tight one.
+        """
+        if self._z is None:
+            return -np.inf
+        return dual_bounds.refitted_bound(
+            np.asarray(p, float), np.asarray(q, float), np.asarray(x, float), self._a_lin, self._b[self._lin],
+            self._a_soc, self._b[self._soc_rows], self._scale2, self._radius, self._rot_radius, 1e-6)
 
 
 class ConicQPCache:

@@ -307,7 +307,7 @@ class DirigidController(Controller):
     def _gauss_newton(self, residual: ResidualMap, qp: ConicQP, x0: np.ndarray, feasible: bool):
         cfg = self.config
         return gauss_newton(residual, qp.solve, x0, feasible, max_iter=cfg.gn_max_iter, rtol=cfg.gn_rtol,
-                            lower_bound=qp.lower_bound)
+                            lower_bound=qp.lower_bound, refit_bound=qp.refit_lower_bound)
 
     def _wants_zero_start(self, run, previous: np.ndarray) -> bool:
         """Whether to run Gauss-Newton again from no motion after the run from ``previous``.

@@ -21,6 +21,10 @@ from collections.abc import Callable
 import numpy as np
 
 CERTIFY_WITHIN = 1e4  # try the lower bound once the predicted decrease is within this of the threshold
+# Refit the bound's multipliers at the iterate when the last solve's fell short by at most this factor
+# of the threshold: measured on the four Table I tasks (60 states each), a refit proved convergence at
+# about half of those tries on the cloth tasks and seldom beyond the factor.
+REFIT_WITHIN = 10.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,7 +47,8 @@ class GaussNewtonResult:
 
 def gauss_newton(residual: Callable, subproblem: Callable, x0: np.ndarray, feasible: bool, max_iter: int = 20,
                  rtol: float = 1e-7, ridge: float = 1e-9, armijo: float = 1e-4, shrink: float = 0.5,
-                 max_backtracks: int = 12, lower_bound: Callable | None = None) -> GaussNewtonResult:
+                 max_backtracks: int = 12, lower_bound: Callable | None = None,
+                 refit_bound: Callable | None = None) -> GaussNewtonResult:
     """Gauss-Newton from ``x0`` (feasible or not: ``feasible``).
 
     Args:
@@ -58,7 +63,16 @@ def gauss_newton(residual: Callable, subproblem: Callable, x0: np.ndarray, feasi
         armijo, shrink, max_backtracks: the backtracking line search on ``f``.
         lower_bound: optional ``(P, q) -> float``, a lower bound on the subproblem's minimum (e.g. a
             Lagrangian bound from the last subproblem's dual): when it already proves the predicted
-            decrease below ``rtol * f``, the iteration stops without solving the subproblem.
+            decrease below ``rtol * f``, the iteration stops without solving the subproblem. Tried
+            when the last predicted decrease was near the threshold, and right after an infeasible
+            start was replaced (the replacing subproblem was posed at the start, not at ``x``).
+        refit_bound: optional ``(P, q, x) -> float``, a second, dearer lower bound with multipliers
+            fitted at ``x``, tried when ``lower_bound`` falls short by at most ``REFIT_WITHIN``.
+
+    A bound only stops the iteration where the subproblem's solve would have stopped it (a predicted
+    decrease below ``rtol * f`` takes no step), so the bounds save solves without choosing another
+    iterate. (Clarabel's answers after a data update depend, at the 1e-11 level, on what the problem
+    solved before, so skipping solves may move later answers by that much.)
     """
     x = np.asarray(x0, float).copy()
     r, jac = residual(x)
@@ -76,9 +90,14 @@ def gauss_newton(residual: Callable, subproblem: Callable, x0: np.ndarray, feasi
         # The model's value at x minus a lower bound of its minimum bounds the predicted decrease.
         # Tried only when the last decrease was within CERTIFY_WITHIN of the threshold: measured,
         # each predicted decrease is 0.001 to 0.6 times the last, so earlier tries almost never succeed.
-        if (lower_bound is not None and predicted <= CERTIFY_WITHIN * rtol * f
-                and 0.5 * float(x @ h @ x) + float(q @ x) - lower_bound(h, q) <= rtol * f):
-            break
+        if lower_bound is not None and predicted <= CERTIFY_WITHIN * rtol * f:
+            model = 0.5 * float(x @ h @ x) + float(q @ x)
+            gap = model - lower_bound(h, q)
+            if gap <= rtol * f:
+                break
+            if (refit_bound is not None and gap <= REFIT_WITHIN * rtol * f
+                    and model - refit_bound(h, q, x) <= rtol * f):
+                break
         y, sub = subproblem(h, q)
         solves += 1
         if y is None:
@@ -89,6 +108,7 @@ def gauss_newton(residual: Callable, subproblem: Callable, x0: np.ndarray, feasi
             x, feasible = y, True
             r, jac = residual(x)
             f, evals = float(r @ r), evals + 1
+            predicted = 0.0  # no prediction at x yet: let the bounds try before the next solve
             continue
         slope = float(g @ d)
         predicted = -(slope + 0.5 * float(d @ h @ d))

@@ -105,6 +105,11 @@ def test_conic_qp_updates_match_fresh_solves_and_bound_the_minimum():
         assert obj <= 0.5 * fresh @ p @ fresh + q @ fresh + 1e-8
         assert before <= obj + 1e-9
         assert obj - 1e-7 <= qp.lower_bound(p, q) <= obj + 1e-9  # the fresh dual: tight
+        # Multipliers refitted at the solution: valid and nearly tight there; at other points, and
+        # for other data, still valid.
+        assert obj - 1e-6 * abs(obj) <= qp.refit_lower_bound(p, q, x) <= obj + 1e-9
+        assert qp.refit_lower_bound(p, q, np.zeros(n)) <= obj + 1e-9
+        assert qp.refit_lower_bound(p + np.eye(n), q, x) <= 0.5 * x @ (p + np.eye(n)) @ x + q @ x + 1e-9
         dq, _ = solve_qp(p / cons.d_max**2, q / cons.d_max, cons)
         np.testing.assert_allclose(dq / cons.d_max, fresh, atol=1e-6)
     assert len(cache._qps) == 1  # one structure, one Clarabel problem
@@ -202,3 +207,43 @@ def test_config_checks_the_solver():
     with pytest.raises(ValueError, match="zero_start"):
         controllers.make("dirigid", zero_start="sometimes")
     assert controllers.make("dirigid").config.solver == "gauss_newton"
+
+
+def test_lower_bounds_only_skip_solves_that_would_stop_the_iteration(monkeypatch):
+    # Each Gauss-Newton run of the controller twice, without and with the lower bounds: the bounds
+    # prove convergence in place of a solve, so the iterates are the same (to Clarabel's dependence
+    # on the solves before, 1e-11), in fewer solves.
+    from controllers import dirigid_nlp
+
+    real, runs = dirigid_nlp.gauss_newton, []
+
+    def both(residual, solve, x0, feasible, **kwargs):
+        plain = real(residual, solve, x0, feasible, **{**kwargs, "lower_bound": None, "refit_bound": None})
+        bounded = real(residual, solve, x0, feasible, **kwargs)
+        runs.append((plain, bounded))
+        return bounded
+
+    monkeypatch.setattr(dirigid_nlp, "gauss_newton", both)
+    for domain, task in (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole")):
+        scene, states = _states(domain, task)
+        for overrides in ({}, {"stretching": "cone"}):
+            ctrl = controllers.make("dirigid", **overrides)
+            ctrl.reset(scene)
+            for obs in states:
+                ctrl(obs)
+    assert all(p.status == b.status and np.abs(p.x - b.x).max() <= 1e-9 for p, b in runs)
+    assert sum(b.iterations for _, b in runs) < sum(p.iterations for p, _ in runs)
+
+
+def test_lagrangian_bound_without_multipliers_is_the_unconstrained_minimum():
+    from controllers import dual_bounds
+
+    rng = np.random.default_rng(5)
+    n = 12
+    m = rng.normal(size=(30, n))
+    p, q = m.T @ m / 30, rng.normal(size=n)
+    none = np.zeros(0)
+    args = (np.zeros((0, n)), none, none, np.zeros((0, n)), none, none, np.zeros(2), np.zeros(2), np.ones(6), 1.0, 0.5)
+    value = dual_bounds.lagrangian_bound(p, q, *args)
+    assert value == pytest.approx(-0.5 * q @ np.linalg.solve(p, q), rel=1e-10)
+    assert dual_bounds.lagrangian_bound(p - 10.0 * np.eye(n), q, *args) == -np.inf  # not definite: no bound
