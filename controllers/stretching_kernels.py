@@ -141,25 +141,17 @@ def _point_motion(p, points, gripper_pos, has_anchor, anchors, anchored, rest_ge
 
 
 @numba.njit(cache=True)
-def pair_row_values(points, gripper_pos, pairs, anchors, rest_geodesic, held, safe_rho, inv, inv_sum, theta, w_r,
-                    nearest, any_held, held_theta, rho_near, k_D, pair_follow, kappa, gamma_t, cap):
+def pair_row_values(points, gripper_pos, pairs, anchors, anchored, rest_geodesic, held, safe_rho, inv, inv_sum,
+                    theta, w_r, nearest, any_held, held_theta, rho_near, k_D, pair_follow, kappa, gamma_t, cap):
     """Rows ``a`` (R, 6G), right-hand sides (R,) and ``sum_g |a_g|`` (R,) of the pairs (R, 2).
 
     The per-point arrays are :func:`controllers.stretching_rows._motion_static`'s; ``anchors`` (P,)
-    bool; ``cap`` is ``pair_cap * d_max`` [m]. The formulas are ``pair_rows``'.
+    bool and ``anchored`` its indices; ``cap`` is ``pair_cap * d_max`` [m]. The formulas are
+    ``pair_rows``'.
     """
     num_r, num_g = pairs.shape[0], gripper_pos.shape[0]
     n = 6 * num_g
-    count = 0
-    for flag in anchors:
-        count += flag
-    anchored = np.empty(count, np.int64)
-    count = 0
-    for p in range(anchors.size):
-        if anchors[p]:
-            anchored[count] = p
-            count += 1
-    has_anchor = count > 0
+    has_anchor = anchored.size > 0
     rows, rhs, block = np.empty((num_r, n)), np.empty(num_r), np.empty(num_r)
     d_i, d_j = np.empty((3, n)), np.empty((3, n))
     for r in range(num_r):

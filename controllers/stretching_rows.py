@@ -160,7 +160,7 @@ def _topology(scene) -> dict:
     return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "rho_near": rho_g.min(axis=1), "grasped": grasped,
             "one_end": one_end,
             "one_end_keys": np.unique(ends[:, 0] * scene.num_points + ends[:, 1]), "free": ~grasped,
-            "pair_keys": iu[0] * scene.num_points + iu[1], "pair_index": iu,
+            "pair_keys": iu[0] * scene.num_points + iu[1],
             "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
 
 
@@ -232,9 +232,8 @@ def _motion_static(scene, k_r: float) -> dict:
         theta = inv / inv.sum(axis=1)[:, None]
     theta[~np.isfinite(theta)] = 0.0
     _hold_wholly(theta, held)
-    any_held = held.any(axis=1)
     held_theta = np.zeros(held.shape)
-    held_theta[any_held] = held[any_held] / held[any_held].sum(axis=1, keepdims=True)
+    any_held = _hold_wholly(held_theta, held)
     return {"held": held, "safe_rho": safe_rho, "inv": inv, "inv_sum": inv.sum(axis=1), "theta": theta,
             "w_r": np.exp(-k_r * rho_g), "nearest": top["nearest"], "any_held": any_held,
             "held_theta": held_theta}
@@ -346,7 +345,8 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
         anchors = (obstacle_distance < params.anchor_distance) & top["free"]
     static = _motion_static(scene, params.k_r)
     rows, rhs, block = kernels.pair_row_values(
-        points, np.asarray(gripper_pos, float), pairs, anchors, scene.rest_geodesic, static["held"],
+        points, np.asarray(gripper_pos, float), pairs, anchors, np.flatnonzero(anchors), scene.rest_geodesic,
+        static["held"],
         static["safe_rho"], static["inv"], static["inv_sum"], static["theta"], static["w_r"], static["nearest"],
         static["any_held"], static["held_theta"], top["rho_near"], params.k_D, params.pair_follow, params.kappa,
         scene.gamma_s - params.pair_margin, params.pair_cap * d_max)
