@@ -17,8 +17,9 @@ NumPy formulas):
 - a path's length is NumPy's pairwise sum (:func:`_pairwise_sum`);
 - Numba compiles without fast-math: no reassociation and no fused multiply-adds.
 
-The model and the obstacle geometry are not compiled this way: their products are NumPy matmuls,
-which run in BLAS kernels with fused multiply-adds in an order a loop here cannot reproduce.
+The model is not compiled this way: its products are NumPy matmuls over the grippers, which run in
+BLAS kernels with fused multiply-adds in orders not measured here (the obstacle geometry's 3 x 3
+frame changes are: :mod:`dirigid_suite.geometry._kernels`).
 
 Compiled on first use and cached on disk (``cache=True``); nothing is compiled at import.
 """

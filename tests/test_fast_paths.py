@@ -52,7 +52,7 @@ def test_most_strained_is_the_set_argpartition_picks():
 
 
 def test_cylinder_distance_equals_the_stacked_box_formula():
-    from dirigid_suite.geometry import _primitives as prim
+    import geometry_reference as prim
 
     def stacked(p, size):  # the formula before _sd_box_core_2d: the two rows stacked
         rho = np.sqrt(p[0] * p[0] + p[1] * p[1])

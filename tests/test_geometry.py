@@ -453,7 +453,9 @@ def test_distances_nearest_is_the_sets_signed_distance(inflate):
     distances = obstacles.distances(p)
     dist, normal, index = obstacles.signed_distance(p)
     np.testing.assert_array_equal(distances.dist, dist)
-    np.testing.assert_array_equal(distances.normal, normal)
+    # Turned into the world frame by a compiled loop with the fused multiply-adds OpenBLAS used
+    # where measured (dirigid_suite/geometry/_kernels.py): elsewhere a last bit may differ.
+    np.testing.assert_allclose(distances.normal, normal, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(distances.index, index)
     np.testing.assert_array_equal(distances.penetration, obstacles.penetration(p))
     assert distances.obstacles is obstacles

@@ -11,8 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from dirigid_suite.geometry._kernels import KIND_CODES, local_distance_columns
 from dirigid_suite.geometry._obstacle import Obstacle
-from dirigid_suite.geometry._primitives import LOCAL_DISTANCE
 from dirigid_suite.geometry._segments import BOUND, GUESS, columns, newton_entry
 
 __all__ = ["KindGroup", "StackedBounds", "world_box"]
@@ -27,7 +27,6 @@ class KindGroup:
     def __init__(self, kind: str, obstacles: Sequence[Obstacle], inflate: float):
         self.kind = kind
         self.inflate = inflate
-        self.distance = LOCAL_DISTANCE[kind]
         self.bound = BOUND[kind]
         self.guess = GUESS.get(kind) if inflate > 0.0 else None
         # rot_t (K, 3, 3) maps world directions into each obstacle frame; local = rot_t x - origin.
@@ -52,8 +51,11 @@ class KindGroup:
         return self.size if self.size.shape[1] == 1 else np.repeat(self.size, n, axis=1)
 
     def local_distance(self, p: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        dist, normal = self.distance(p, size)
-        return dist - self.inflate, normal
+        """Local points (3, M), sizes (S, M) or (S, 1) -> (signed distance (M,) to the inflated shape,
+        unit outward normal (3, M)): the kind's formula, compiled
+        (:func:`~dirigid_suite.geometry._kernels.local_distance_columns`)."""
+        return local_distance_columns(KIND_CODES[self.kind], np.ascontiguousarray(p), np.ascontiguousarray(size),
+                                      self.inflate)
 
     def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) world points -> (dist (K, N), world normal (K, N, 3))."""

@@ -35,12 +35,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from dirigid_suite.geometry._groups import KindGroup, StackedBounds, world_box
+from dirigid_suite.geometry._kernels import KIND_CODES, exact_distances, project_from_points
 from dirigid_suite.geometry._obstacle import OBSTACLE_KINDS, Obstacle
 from dirigid_suite.geometry._segments import GRAZING_TOL
 
-# The work is split over sibling modules: _primitives (signed distance and normal of each kind),
-# _segments (segment entry: closed forms and the Newton refinement) and _groups (obstacles of one
-# kind stacked in their frames). This module checks inputs and combines the groups.
+# The work is split over sibling modules: _kernels (compiled loops: signed distance and normal of each
+# kind, and a model's whole obstacle projection), _segments (segment entry: closed forms and the
+# Newton refinement) and _groups (obstacles of one kind stacked in their frames). This module checks
+# inputs and combines the groups.
 
 # A (point, obstacle) pair is dismissed without its exact distance only when the cheap lower bound
 # exceeds the segment's length by this much (m): far above the rounding of the bound (about 1e-15 m
@@ -193,6 +195,11 @@ class ObstacleSet:
         self._bounds = StackedBounds(self._obstacles, self._inflate, _BOUND_MARGIN)
         self._boxes = [world_box(o, self._inflate) for o in self._obstacles]
 
+    @functools.cached_property
+    def _flat(self) -> _FlatObstacles:
+        """The obstacles as the compiled projection reads them (built on first use)."""
+        return _FlatObstacles.of(len(self._obstacles), self._groups)
+
     # Read-only: the stacked frames are built from them once.
     @property
     def obstacles(self) -> tuple[Obstacle, ...]:
@@ -289,6 +296,30 @@ class ObstacleSet:
 
 
 
+class _FlatObstacles:
+    """Every obstacle of a set in its order, as the compiled projection reads them: kind code (K,),
+    sizes (K, 3) (zero-padded), ``rot_t`` (K, 3, 3) and ``origin`` (K, 3), the very numbers of their
+    kind groups, and each one's group (K,)."""
+
+    __slots__ = ("kinds", "sizes", "rot_t", "origin", "group_of")
+
+    @classmethod
+    def of(cls, count: int, groups: list) -> _FlatObstacles:
+        out = cls()
+        out.kinds = np.zeros(count, np.int64)
+        out.sizes = np.zeros((count, 3))
+        out.rot_t = np.zeros((count, 3, 3))
+        out.origin = np.zeros((count, 3))
+        out.group_of = np.zeros(count, np.int64)
+        for g, (index, group) in enumerate(groups):
+            out.kinds[index] = KIND_CODES[group.kind]
+            out.sizes[index, : group.size.shape[0]] = group.size.T
+            out.rot_t[index] = group.rot_t
+            out.origin[index] = group.origin[:, :, 0]
+            out.group_of[index] = g
+        return out
+
+
 def _box_clearance(points: np.ndarray, boxes: list) -> float:
     """Lower bound (m) of the distance from any of ``points`` (P, 3) to any obstacle: the distance
     between the points' bounding box and each obstacle's world box, ``(lo, hi)`` corners (inf without
@@ -321,7 +352,8 @@ def _rows(a: np.ndarray, ip: np.ndarray | None) -> np.ndarray:
 
 
 class _GroupExact:
-    """Exact signed distances of P points to the K obstacles of one kind group (computed once).
+    """Exact signed distances of P points to the K obstacles of one kind group: views of the arrays
+    of every obstacle (:meth:`ObstacleDistances._every_group`).
 
     Attributes: ``local`` (3, K, P) m, the points in each obstacle frame; ``dist`` (K, P) m; ``world``
     (K, P, 3) outward unit normals (world frame).
@@ -329,14 +361,12 @@ class _GroupExact:
 
     __slots__ = ("local", "dist", "world")
 
-    def __init__(self, group: KindGroup, points: np.ndarray, local: np.ndarray | None = None):
-        """``local``: the points in the group's frames (3, K P) if already computed."""
-        n = len(points)
-        local = group._local(points) if local is None else local
-        dist, normal = group.local_distance(local, group._sizes(n))
-        self.local = local.reshape(3, group.count, n)
-        self.dist = dist.reshape(group.count, n)
-        self.world = group._world(normal, n)
+    @classmethod
+    def of(cls, local: np.ndarray, dist: np.ndarray, world: np.ndarray) -> _GroupExact:
+        """From (K, P, 3) local coordinates, (K, P) distances and (K, P, 3) normals."""
+        out = object.__new__(cls)
+        out.local, out.dist, out.world = local.transpose(2, 0, 1), dist, world
+        return out
 
     def take(self, index: np.ndarray) -> _GroupExact:
         """The same for the points ``index`` (Q,) only."""
@@ -390,6 +420,7 @@ class ObstacleDistances:
         self._inside: np.ndarray | None = None
         self._inside_normal: np.ndarray | None = None
         self._nearest: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._flat_exact: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __repr__(self) -> str:
         return f"ObstacleDistances(P={len(self._points)}, obstacles={len(self._set)})"
@@ -426,9 +457,10 @@ class ObstacleDistances:
     def nearest(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(dist (P,) m, outward normal (P, 3), index (P,) int) of the nearest obstacle of each point."""
         if self._nearest is None:
-            results = [(index, (self._group(g).dist, self._group(g).world))
-                       for g, (index, _) in enumerate(self._set._groups)]
-            self._nearest = self._set._pick(results, len(self._points), False)
+            if not len(self._set):
+                self._nearest = self._set._pick([], len(self._points), False)
+            else:
+                self._every_group()
         return self._nearest
 
     @property
@@ -468,9 +500,53 @@ class ObstacleDistances:
         if self._inside is not None:
             out._inside, out._inside_normal = self._inside[index], self._inside_normal[index]
         out._nearest = None if self._nearest is None else tuple(a[index] for a in self._nearest)
+        out._flat_exact = None if self._flat_exact is None else tuple(a[:, index] for a in self._flat_exact)
         return out
 
     # Segment entry from the points.
+
+    def project(self, dps: np.ndarray, inward_tol: float, lift: float, passes: int) -> None:
+        """A model's obstacle projection (Eq. 9, ``controllers.models.project_onto_obstacles``) of the
+        displacements ``dps`` (N P, 3) m (segment j from point ``j % P``; C-contiguous float64,
+        finite), in place, by the compiled loop
+        :func:`~dirigid_suite.geometry._kernels.project_from_points` on this state's distances."""
+        if self.clear(dps):
+            return
+        # The bounds first, as the NumPy queries build them (touched, then the groups): a group of one
+        # obstacle then takes its frame from the stacked one, the same numbers as theirs.
+        reach, bound = self._reach, self._bound
+        flat = self._set._flat
+        dist, world, local = self._every_group()
+        project_from_points(self._points, dps, self._clearance, reach, bound, dist, world, local,
+                            flat.kinds, flat.sizes, flat.rot_t, flat.origin, flat.group_of,
+                            len(self._set._groups), self._set.inflate, _BOUND_MARGIN, _AWAY_MARGIN,
+                            inward_tol, lift, passes)
+
+    def _every_group(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact distances of the points to every obstacle, in the set's order: dist (K, P), world
+        normal (K, P, 3), local coordinates (K, P, 3); computed once, by the compiled loop
+        :func:`~dirigid_suite.geometry._kernels.exact_distances`, with the nearest obstacle of each
+        point and the first one it is inside."""
+        if self._flat_exact is None:
+            count, num_p = len(self._set), len(self._points)
+            local = np.empty((count, num_p, 3))
+            for index, group in self._set._groups:
+                # A group of one obstacle has its frame among the stacked ones (when the bounds were
+                # needed first), bit for bit.
+                if len(index) == 1 and self._stacked_local is not None:
+                    part = self._stacked_local[3 * index[0] : 3 * index[0] + 3]
+                else:
+                    part = group._local(self._points)
+                local[index] = part.reshape(3, len(index), num_p).transpose(1, 2, 0)
+            flat = self._set._flat
+            dist, world, value, normal, nearest, inside, inside_normal = exact_distances(
+                local, flat.kinds, flat.sizes, flat.rot_t, self._set.inflate, num_p == 1)
+            self._flat_exact = dist, world, local
+            if self._nearest is None:
+                self._nearest = value, normal, nearest
+            self._inside, self._inside_normal = inside, inside_normal
+            self._exact = [_GroupExact.of(local[index], dist[index], world[index]) for index, _ in self._set._groups]
+        return self._flat_exact
 
     def segment_entry(self, dps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Earliest entry of the segments ``p_i -> p_i + dps[..., i, :]``; see :func:`segment_entry`.
@@ -575,30 +651,10 @@ class ObstacleDistances:
         return (np.arange(len(self._points)) if ip is None and candidates else ip), candidates, dots
 
     def _group(self, g: int) -> _GroupExact:
-        """The exact distances of kind group ``g``, computed on first use (and the inside data merged)."""
-        exact = self._exact[g]
-        if exact is None:
-            index, group = self._set._groups[g]
-            # A group of one obstacle has its frame among the stacked ones, bit for bit.
-            local = None
-            if len(index) == 1 and self._stacked_local is not None:
-                local = self._stacked_local[3 * index[0] : 3 * index[0] + 3]
-            exact = self._exact[g] = _GroupExact(group, self._points, local)
-            inside = exact.dist <= 0.0
-            if self._inside is None and len(index) == 1:  # the first group, of one obstacle: no merge
-                self._inside = np.where(inside[0], index[0], -1)
-                self._inside_normal = exact.world[0] * inside[0][:, None]
-                return exact
-            if self._inside is None:
-                self._inside = np.full(len(self._points), -1)
-                self._inside_normal = np.zeros((len(self._points), 3))
-            if inside.any():
-                first = inside.argmax(axis=0)  # the lowest index of the group, as ObstacleSet picks
-                cols = np.arange(len(self._points))
-                better = inside[first, cols] & ((self._inside < 0) | (index[first] < self._inside))
-                self._inside = np.where(better, index[first], self._inside)
-                self._inside_normal[better] = exact.world[first[better], cols[better]]
-        return exact
+        """The exact distances of kind group ``g`` (every group's computed on first use)."""
+        if self._exact[g] is None:
+            self._every_group()
+        return self._exact[g]
 
     def _pick_entries(self, ip: np.ndarray, v: np.ndarray, candidates: list):
         """The general case of :meth:`entries`: every obstacle's entry, then the earliest."""

@@ -7,9 +7,13 @@ exact surface, which relies on the convexity facts stated there.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from dirigid_suite.geometry._primitives import LocalDistance
+# A kind's signed distance at local points: (p (3, M), size (S, M)) -> (dist (M,), unit normal (3, M)).
+LocalDistance = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
 
 __all__ = ["BOUND", "GRAZING_TOL", "GUESS", "columns", "newton_entry"]
 

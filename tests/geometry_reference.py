@@ -1,7 +1,10 @@
-"""Signed distance and outward normal of each uninflated primitive, in the obstacle frame.
+"""The obstacle geometry as NumPy array expressions: the reference the compiled loops of
+``dirigid_suite/geometry/_kernels.py`` are tested against (``test_geometry_kernels.py``).
 
-Helpers of :mod:`dirigid_suite.geometry`, which describes the shapes and how inflation enters; the
-functions here are per kind and know nothing of frames, inflation or obstacle sets.
+- Signed distance and outward normal of each uninflated primitive, in the obstacle frame (what
+  ``local_distance_columns`` compiles), per kind: they know nothing of frames, inflation or sets.
+- A model's obstacle projection (Eq. 9) as passes of NumPy queries of ``ObstacleDistances`` and
+  ``ObstacleSet`` (what ``project_from_points`` compiles).
 """
 
 from __future__ import annotations
@@ -9,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+
+from controllers.models.directional_rigidity import _INWARD_TOL, _LIFT, MAX_PROJECTION_PASSES
 
 __all__ = ["LOCAL_DISTANCE", "LocalDistance"]
 
@@ -125,3 +130,65 @@ LOCAL_DISTANCE: dict[str, LocalDistance] = {
     "cylinder": _sd_cylinder,
     "box": _sd_box,
 }
+
+
+# ----------------------------------------------------------------------------------------------------
+# The projection of predicted motions onto the obstacles (Eq. 9).
+
+def project_numpy(distances, dp: np.ndarray) -> np.ndarray:
+    """``controllers.models.directional_rigidity._project`` of ``dp`` (..., P, 3) (overwritten), as NumPy
+    queries: the segments entering an obstacle, their slides, and up to ``MAX_PROJECTION_PASSES``
+    entries along the slides."""
+    shape = dp.shape
+    dp = dp.reshape(-1, 3)
+    if distances.clear(dp):  # the common case: the object is clear of every obstacle
+        return dp.reshape(shape)
+    vlen = np.sqrt(np.einsum("ij,ij->i", dp, dp))
+    seg = distances.touched(vlen)
+    if not seg.size:  # no segment comes near an obstacle
+        return dp.reshape(shape)
+    if 2 * seg.size >= len(distances.points) == len(dp):
+        # One command touching most points: query them all, without gathers.
+        which, lam, n, ndot = distances.entering(None, dp, vlen, _INWARD_TOL)
+        idx = which
+    else:
+        which, lam, n, ndot = distances.entering(seg, dp[seg], vlen[seg], _INWARD_TOL)
+        idx = seg[which]
+    if not idx.size:
+        return dp.reshape(shape)
+    obstacles = distances.obstacles
+    starts = distances.points[idx % len(distances.points)]
+    base, rest, lift = _slide(obstacles, starts, dp[idx], lam, n, ndot)
+    dp[idx] = base + rest - starts
+    for _ in range(MAX_PROJECTION_PASSES - 1):
+        lam, n, ndot, hit = _entries(obstacles, base + lift, rest)
+        if not hit.any():
+            return dp.reshape(shape)
+        idx, starts = idx[hit], starts[hit]
+        base, rest, lift = _slide(obstacles, base[hit], rest[hit], lam[hit], n[hit], ndot[hit])
+        dp[idx] = base + rest - starts
+    lam, _, _, hit = _entries(obstacles, base + lift, rest)
+    dp[idx[hit]] = base[hit] + lam[hit, None] * rest[hit] - starts[hit]
+    return dp.reshape(shape)
+
+
+def _entries(obstacles, starts: np.ndarray, v: np.ndarray):
+    """First entry of segments ``starts -> starts + v`` ``(M, 3)``: lam, normal, n . v, entering."""
+    # Unchecked: the slides are finite float64 arrays made by _project (a non-finite motion is never
+    # touched, so it never gets here).
+    lam, n, _ = obstacles.segment_entry_unchecked(starts, starts + v)
+    ndot = np.einsum("ij,ij->i", n, v)
+    vnorm = np.sqrt(np.einsum("ij,ij->i", v, v))
+    hit = (lam < 1.0) & (ndot < -_INWARD_TOL * vnorm)
+    return lam, n, ndot, hit
+
+
+def _slide(obstacles, start, v, lam, n, ndot):
+    """Entry point, tangential remainder of the motion, and the lift of the next query (all (M, 3))."""
+    base = start + lam[:, None] * v
+    rest = (1.0 - lam)[:, None] * (v - ndot[:, None] * n)
+    depth = np.full(lam.shape, _LIFT)
+    inside = lam == 0.0  # in contact or penetrating already: lift the query out of the obstacle
+    if inside.any():
+        depth[inside] += np.maximum(-obstacles.signed_distance_unchecked(base[inside])[0], 0.0)
+    return base, rest, n * depth[:, None]
