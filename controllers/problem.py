@@ -41,7 +41,7 @@ class Problem:
         self.gripper_pos = np.asarray(observation["gripper_pos"], float)
         self.delta = np.asarray(observation["desired_delta"], float)
         self.weight = np.asarray(observation["desired_weight"], float)
-        # Only weighted points enter the objective: predict all (cheap), project only those.
+        # Only weighted points enter the objective: predict and project only those.
         self._active = np.flatnonzero(self.weight > 0)
         self._obstacles = self.state.obstacles
         self._active_distances_ = None
@@ -62,7 +62,7 @@ class Problem:
         self.evals += len(dqs)
         if self._active.size == 0:
             return np.zeros(len(dqs))
-        dps = self.state.predict_batch(dqs, project=False)[:, self._active]
+        dps = self.state.predict_points(dqs, self._active)
         if self._obstacles is not None:
             distances = self._active_distances
             dps = project_onto_obstacles(distances.points, dps, self._obstacles, distances=distances)

@@ -12,6 +12,7 @@ from controllers.models import (
     clear_topology_cache,
     grasp_topology,
 )
+from controllers.models.grasp_geometry import DIRECTION_EPS
 
 SPACING = 0.02
 MODELS = (DirectionalRigidity(), DiminishingRigidity())
@@ -212,6 +213,27 @@ def test_beta_and_w_r(rng):
     np.testing.assert_allclose(w_r, np.exp(-model.k_r * rest[:, 0]))
 
 
+@pytest.mark.parametrize("make_state", [rope_state, cloth_state])
+def test_state_factors_are_the_numpy_formulas_bit_for_bit(rng, make_state):
+    """The compiled state factors (element-wise arithmetic only) are the NumPy expressions they
+    replaced, bit for bit: the controllers' residual parameters are built from them."""
+    model = DirectionalRigidity(k_g=3.0, k_D=7.0, k_r=15.0)
+    state = model.prepare(*make_state(rng))
+    geo, topo = state.geometry, state.geometry.topology
+    num_p, num_g = geo.d_norm.shape
+    ratio = geo.d_norm * topo.inv_rho
+    ratio += topo.rigid_f
+    beta = np.minimum(ratio, 1.0) ** 7.0
+    defined = geo.d_norm >= DIRECTION_EPS
+    d_unit = geo.d * (1.0 / np.where(defined, geo.d_norm, np.inf)).reshape(num_p, num_g, 1)
+    lever = np.repeat(topo.theta_decay(15.0), 3, axis=1) * geo.r.reshape(num_p, 3 * num_g)
+    np.testing.assert_array_equal(state.beta, beta)
+    np.testing.assert_array_equal(state.d_unit, d_unit)
+    np.testing.assert_array_equal(state.alpha_gain, defined * topo.scaled_rho(3.0))
+    np.testing.assert_array_equal(state._trans_gain, topo.theta * beta)
+    np.testing.assert_array_equal(state._lever.reshape(num_p, 3 * num_g), lever)
+
+
 # --------------------------------------------------------------------------------------------------
 # Directional behaviour: the point of the paper.
 
@@ -330,6 +352,23 @@ def test_predict_batch_equals_predict(rng, model, make_state):
     state = model.prepare(*args)
     np.testing.assert_allclose(state.predict_batch(dqs), batch, rtol=1e-13, atol=1e-17)
     assert state.predict_batch(np.zeros((0, 12))).shape == (0, len(args[0]), 3)
+
+
+@pytest.mark.parametrize("make_state", [rope_state, cloth_state])
+def test_predict_points_is_the_batch_at_those_points(rng, make_state):
+    """The scoring's shortcut: only the points asked for (any order, repeats, negative indices), the
+    same numbers as the whole batch unprojected."""
+    args = make_state(rng)
+    state = DirectionalRigidity().prepare(*args)
+    dqs = rng.normal(scale=0.01, size=(5, 12))
+    dqs[2, 6:9] = 0.0
+    index = np.array([7, 0, 7, -1, 3])
+    np.testing.assert_array_equal(state.predict_points(dqs, index), state.predict_batch(dqs, project=False)[:, index])
+    assert state.predict_points(dqs, np.zeros(0, int)).shape == (5, 0, 3)
+    with pytest.raises(IndexError):
+        state.predict_points(dqs, np.array([len(args[0])]))
+    with pytest.raises(ValueError, match="integer"):
+        state.predict_points(dqs, np.array([0.5]))
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: type(m).__name__)

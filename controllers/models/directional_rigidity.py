@@ -15,12 +15,12 @@ computes it once per state and :class:`DirectionalRigidityState` evaluates many 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from controllers.models.directional_kernels import predict_motion, state_factors
 from controllers.models.grasp_geometry import (
     DIRECTION_EPS,
     GeometryView,
@@ -103,40 +103,12 @@ def _unit_commands(dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (dx * inv[..., None]).reshape(num_n, 3 * num_g), moving
 
 
-def _single_command(c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One command ``c`` ``(G, 6)`` -> ``select`` ``(3G, G)``, ``moving`` ``(G,)``, ``dx`` ``(G, 3)``,
-    ``cross`` ``(3G, 3)``.
-
-    ``d_unit.reshape(P, 3G) @ select = cos`` (``select[3g + k, g] = unit_gk``, block-diagonal; a column
-    of zeros for a gripper that does not translate, whose ``moving`` is 0). ``cross`` stacks the
-    transposed cross-product matrices, ``cross[3g + b, a] = [dth_g]_x[a, b]``, so that
-    ``W @ cross = sum_g dth_g x W_g`` for rows of stacked 3-vectors ``W = [W_0, W_1, ...]``. Built from
-    Python floats in one array: at G <= 2 grippers that is cheaper than NumPy calls per quantity.
-    """
-    num_g = len(c)
-    select = [0.0] * (3 * num_g * num_g)
-    moving, cross = [], []
-    for g, (x, y, z, a, b, c3) in enumerate(c.tolist()):
-        norm = math.sqrt(x * x + y * y + z * z)
-        if norm >= DIRECTION_EPS:  # otherwise no direction: unit 0, moving 0, so alpha = 1
-            s = 1.0 / norm
-            select[3 * g * num_g + g] = x * s
-            select[(3 * g + 1) * num_g + g] = y * s
-            select[(3 * g + 2) * num_g + g] = z * s
-        moving.append(1.0 if norm >= DIRECTION_EPS else 0.0)
-        cross += (0.0, c3, -b, -c3, 0.0, a, b, -a, 0.0)
-    flat = np.array(select + moving + cross)
-    a, b = 3 * num_g * num_g, 3 * num_g * num_g + num_g
-    return flat[:a].reshape(3 * num_g, num_g), flat[a:b], c[:, :3], flat[b:].reshape(3 * num_g, 3)
-
-
 def _static_factors(k_g: float, k_r: float):
-    """``topology -> (rigid_f, k_g rho, exp(-k_r rho), theta exp(-k_r rho) repeated (P, 3G))``: the
-    per-scene factors of one directional-rigidity model, cached on the topology."""
+    """``topology -> (rigid_f, k_g rho, exp(-k_r rho), theta exp(-k_r rho))``: the per-scene factors
+    of one directional-rigidity model, cached on the topology."""
 
     def make(topo):
-        lever_weight = np.repeat(topo.theta_decay(k_r), 3, axis=1)  # weight of each lever component
-        return topo.rigid_f, topo.scaled_rho(k_g), topo.decay(k_r), lever_weight
+        return topo.rigid_f, topo.scaled_rho(k_g), topo.decay(k_r), topo.theta_decay(k_r)
 
     return make
 
@@ -173,7 +145,7 @@ class DirectionalRigidityState(GeometryView):
     obstacles: ObstacleSet | None = None
     # (P, G): theta * beta, the command-independent part of the translational weight.
     _trans_gain: np.ndarray = dataclasses.field(default=None, repr=False)
-    # (P, 3G): theta w_r r_ig, stacked over grippers; the rotation term is `_lever @ cross(dth)`.
+    # (P, G, 3): theta w_r r_ig; the rotation term is sum_g dth_g x _lever[:, g].
     _lever: np.ndarray = dataclasses.field(default=None, repr=False)
     # Built on first use (see the properties below): the distances, and the batch maps.
     _lazy: dict = dataclasses.field(default_factory=dict, repr=False)
@@ -184,21 +156,13 @@ class DirectionalRigidityState(GeometryView):
     ) -> DirectionalRigidityState:
         """Compute the command-independent factors of :class:`DirectionalRigidity` for ``geometry``."""
         topo = geometry.topology
-        num_p, num_g = topo.num_points, topo.num_grippers
-        rigid_f, gain, w_r, lever_weight = topo.cached(("directional", k_g, k_r), _static_factors(k_g, k_r))
-        # |d|/rho is the paper's tautness ratio; a held point (rho = 0) is taut by definition.
-        ratio = geometry.d_norm * topo.inv_rho
-        ratio += rigid_f
-        beta = np.minimum(ratio, 1.0, out=ratio)
-        beta **= k_D
-        defined = geometry.d_norm >= DIRECTION_EPS
-        # 1 / inf = 0: no direction where |d| is below DIRECTION_EPS.
-        inv_norm = 1.0 / np.where(defined, geometry.d_norm, np.inf)
-        d_unit = geometry.d * inv_norm.reshape(num_p, num_g, 1)
-        lever = lever_weight * geometry.r.reshape(num_p, 3 * num_g)
+        rigid_f, gain, w_r, theta_decay = topo.cached(("directional", k_g, k_r), _static_factors(k_g, k_r))
+        beta, d_unit, alpha_gain, trans_gain, lever = state_factors(
+            geometry.d, geometry.d_norm, topo.inv_rho, rigid_f, gain, topo.theta, theta_decay, geometry.r, float(k_D),
+            DIRECTION_EPS)
         return construct(
-            cls, geometry=geometry, k_g=k_g, beta=beta, w_r=w_r, d_unit=d_unit, alpha_gain=defined * gain,
-            obstacles=obstacles, _trans_gain=topo.theta * beta, _lever=lever,
+            cls, geometry=geometry, k_g=k_g, beta=beta, w_r=w_r, d_unit=d_unit, alpha_gain=alpha_gain,
+            obstacles=obstacles, _trans_gain=trans_gain, _lever=lever,
             _lazy={} if distances is None else {"distances": distances},
         )
 
@@ -221,15 +185,6 @@ class DirectionalRigidityState(GeometryView):
             out = self._lazy["cos_map"] = self.geometry.dot_map(self.d_unit)
         return out
 
-    @property
-    def _rot_map_t(self) -> np.ndarray:
-        """(3G, 3P): stacked dth @ it = sum_g theta w_r (dth_g x r_ig), stacked over points."""
-        out = self._lazy.get("rot_map_t")
-        if out is None:
-            lever = self._lever.reshape(self.geometry.r.shape)
-            out = self._lazy["rot_map_t"] = self.geometry.lever_rotation_map(lever).T
-        return out
-
     def _alpha(self, dx: np.ndarray) -> np.ndarray:
         """``dx`` ``(N, G, 3)`` -> ``alpha`` ``(N, P, G)``."""
         num_n, num_g, _ = dx.shape
@@ -249,41 +204,48 @@ class DirectionalRigidityState(GeometryView):
         """``alpha`` for commands ``dqs`` ``(N, 6G)`` -> ``(N, P, G)`` in (0, 1]."""
         return self._alpha(check_commands(dqs, self.geometry.num_grippers, batch=True)[..., :3])
 
+    def _motion(self, c: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Unprojected displacements (N, A, 3) of the points ``index`` for commands ``c`` (N, G, 6): the
+        compiled loop :func:`~controllers.models.directional_kernels.predict_motion`."""
+        return predict_motion(np.ascontiguousarray(c), self.d_unit, self.alpha_gain, self._trans_gain, self._lever,
+                              index, DIRECTION_EPS)
+
     def _predict(self, c: np.ndarray, project: bool) -> np.ndarray:
-        num_n, num_g, _ = c.shape
-        dx = c[..., :3]
-        w = self._alpha(dx)
-        w *= self._trans_gain
-        dp = w @ dx  # (N, P, G) @ (N, G, 3): sum over grippers
-        dp += (c[..., 3:].reshape(num_n, 3 * num_g) @ self._rot_map_t).reshape(dp.shape)
+        dp = self._motion(c, self._every_point)
         if project and self.obstacles is not None:
             dp = _project(self.distances, dp)
         return dp
 
-    def _predict_one(self, c: np.ndarray, project: bool) -> np.ndarray:
-        """:meth:`predict` for one command ``c`` ``(G, 6)``: the batch formula in fewer, smaller products."""
-        select, moving, dx, cross = _single_command(c)
-        num_p, num_g = self._trans_gain.shape
-        cos_m1 = self.d_unit.reshape(num_p, 3 * num_g) @ select
-        cos_m1 -= moving
-        w = self._attenuation(cos_m1)
-        w *= self._trans_gain
-        dp = w @ dx
-        dp += self._lever @ cross
-        if project and self.obstacles is not None:
-            dp = _project(self.distances, dp)
-        return dp
+    @property
+    def _every_point(self) -> np.ndarray:
+        out = self._lazy.get("every_point")
+        if out is None:
+            out = self._lazy["every_point"] = np.arange(self._trans_gain.shape[0])
+        return out
 
     def predict(self, dq, project: bool = True) -> np.ndarray:
         """Predicted displacement ``(P, 3)`` [m] for one command ``dq`` ``(6G,)``.
 
         ``project=False`` skips the obstacle projection (Eq. 9) even when obstacles were given.
         """
-        return self._predict_one(check_commands(dq, self.geometry.num_grippers, batch=False)[0], project)
+        return self._predict(check_commands(dq, self.geometry.num_grippers, batch=False), project)[0]
 
     def predict_batch(self, dqs, project: bool = True) -> np.ndarray:
         """Predicted displacements ``(N, P, 3)`` [m] for ``N`` commands ``dqs`` ``(N, 6G)``."""
         return self._predict(check_commands(dqs, self.geometry.num_grippers, batch=True), project)
+
+    def predict_points(self, dqs, index) -> np.ndarray:
+        """Unprojected displacements ``(N, A, 3)`` [m] of the points ``index`` ``(A,)`` only, for ``N``
+        commands ``dqs`` ``(N, 6G)``: ``predict_batch(dqs, project=False)[:, index]`` without the other
+        points' work (a controller scores the few points with a desired motion)."""
+        index = np.asarray(index)
+        if index.ndim != 1 or not np.issubdtype(index.dtype, np.integer):
+            raise ValueError(f"index must be a 1-D integer array, got {index.dtype} of shape {index.shape}")
+        num_p = self._trans_gain.shape[0]
+        if index.size and (index.min() < -num_p or index.max() >= num_p):
+            raise IndexError(f"point index out of range for {num_p} points")
+        index = np.where(index < 0, index + num_p, index).astype(np.int64)
+        return self._motion(check_commands(dqs, self.geometry.num_grippers, batch=True), index)
 
     def project(self, dps) -> np.ndarray:
         """Eq. 9 on displacements ``(P, 3)`` or ``(N, P, 3)``; unchanged if there are no obstacles."""
