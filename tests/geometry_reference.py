@@ -192,3 +192,24 @@ def _slide(obstacles, start, v, lam, n, ndot):
     if inside.any():
         depth[inside] += np.maximum(-obstacles.signed_distance_unchecked(base[inside])[0], 0.0)
     return base, rest, n * depth[:, None]
+
+
+def stacked_lower_bound_numpy(bounds, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``StackedBounds.lower_bound`` as NumPy expressions: (bound (K, N), local (3K, N))."""
+    local = bounds.rot_rows @ points.T  # (3K, N)
+    local -= bounds.origin
+    if bounds.round.size:
+        by_obstacle = local.reshape(bounds.count, 3, -1)
+        xy = by_obstacle[bounds.round, :2]
+        axial = np.sqrt(np.einsum("kcn,kcn->kn", xy, xy))
+        axial -= bounds.radius
+    if bounds.all_abs:
+        excess = np.abs(local)
+    else:
+        excess = local.copy()
+        np.abs(excess, out=excess, where=bounds.use_abs)
+    excess -= bounds.ext
+    bound = excess.reshape(bounds.count, 3, -1).max(axis=1)
+    if bounds.round.size:
+        bound[bounds.round] = np.maximum(bound[bounds.round], axial)
+    return bound, local

@@ -73,3 +73,17 @@ def test_compiled_projection_matches_the_numpy_queries():
             assert np.abs(got - want).max() <= 1e-12
             moved += bool(np.abs(got - v).max() > 0)
     assert moved > 200  # most cases project something: the test exercises the slides
+
+
+def test_compiled_lower_bound_matches_the_numpy_one():
+    """The stacked frames and distance bounds of every obstacle (the dismissal test of the segment
+    queries), one point or many: the same numbers to 1e-15 m, and a bound of the exact distance."""
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        obstacles = _random_set(rng)
+        points = rng.normal(scale=0.3, size=(int(rng.choice([1, 2, 7, 60])), 3))
+        bound, local = obstacles._bounds.lower_bound(points)
+        want_bound, want_local = ref.stacked_lower_bound_numpy(obstacles._bounds, points)
+        assert np.abs(local - want_local).max() <= 1e-15 and np.abs(bound - want_bound).max() <= 1e-15
+        exact = np.stack([ObstacleSet([o], obstacles.inflate).signed_distance(points)[0] for o in obstacles.obstacles])
+        assert np.all(bound <= exact)

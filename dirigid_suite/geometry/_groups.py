@@ -7,11 +7,12 @@ frames, applies the inflation, and runs the per-kind distance and entry routines
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
 
-from dirigid_suite.geometry._kernels import KIND_CODES, local_distance_columns
+from dirigid_suite.geometry._kernels import KIND_CODES, local_distance_columns, stacked_lower_bound
 from dirigid_suite.geometry._obstacle import Obstacle
 from dirigid_suite.geometry._segments import BOUND, GUESS, columns, newton_entry
 
@@ -128,9 +129,9 @@ def _extent(kind: str, size: np.ndarray) -> tuple[tuple[float, float, float], tu
 class StackedBounds:
     """Every obstacle of a set in one stack, for a cheap lower bound of the signed distance.
 
-    One (3K, 3) matrix product maps points into all K frames at once; ``lower_bound`` then costs a
-    handful of NumPy calls whatever the kinds, which is what a query needs to dismiss the many
-    (point, obstacle) pairs that are far apart before running the exact per-kind code on the rest.
+    One (3K, 3) matrix maps points into all K frames at once; ``lower_bound`` (one compiled loop,
+    whatever the kinds) is what a query needs to dismiss the many (point, obstacle) pairs that are
+    far apart before running the exact per-kind code on the rest.
     Round obstacles (cylinder, capsule, sphere) also get the distance from their axis, which the box
     bound underestimates by up to 40 % of the radius off the diagonals.
     """
@@ -152,10 +153,6 @@ class StackedBounds:
         self.use_abs = np.array(mask, dtype=bool).reshape(-1, 1)
         self.all_abs = bool(self.use_abs.all())
         self.round = np.array([k for k, o in enumerate(obstacles) if o.kind in ("cylinder", "capsule", "sphere")])
-        # The round obstacles as a slice when they are consecutive (the usual scene: one pole or two
-        # cylinders listed together): views instead of gathers in lower_bound.
-        consecutive = self.round.size and np.array_equal(self.round, np.arange(self.round[0], self.round[-1] + 1))
-        self.round_slice = slice(int(self.round[0]), int(self.round[-1]) + 1) if consecutive else None
         self.radius = np.array([obstacles[k].size[0] + inflate + margin for k in self.round], dtype=float)[:, None]
 
     def lower_bound(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,30 +161,25 @@ class StackedBounds:
 
         Exact up to rounding (about 1e-15 m for coordinates of order 1 m) where it is not loose. The
         frames of obstacle k (rows 3k..3k+2) are computed exactly as a :class:`KindGroup` of that one
-        obstacle computes them.
+        obstacle computes them. A compiled loop
+        (:func:`~dirigid_suite.geometry._kernels.stacked_lower_bound`).
         """
-        local = self.rot_rows @ points.T  # (3K, N)
-        local -= self.origin
-        if self.round.size:
-            by_obstacle = local.reshape(self.count, 3, -1)
-            # (A set unpickled from an older version has no round_slice: the gathers then.)
-            consecutive = getattr(self, "round_slice", None)
-            xy = by_obstacle[self.round if consecutive is None else consecutive, :2]
-            axial = np.sqrt(np.einsum("kcn,kcn->kn", xy, xy))
-            axial -= self.radius
-        if self.all_abs:
-            excess = np.abs(local)
-        else:
-            excess = local.copy()
-            np.abs(excess, out=excess, where=self.use_abs)
-        excess -= self.ext
-        bound = excess.reshape(self.count, 3, -1).max(axis=1)
-        if self.round.size:
-            if consecutive is not None:  # in place on a view (all of them, or some consecutive)
-                np.maximum(bound[consecutive], axial, out=bound[consecutive])
-            else:
-                bound[self.round] = np.maximum(bound[self.round], axial)
+        if not self.count:
+            return np.zeros((0, len(points))), np.zeros((0, len(points)))
+        is_round, radius = self._round_columns
+        local, bound = stacked_lower_bound(np.ascontiguousarray(points), self.rot_rows, self.origin[:, 0],
+                                           self.ext[:, 0], self.use_abs[:, 0], is_round, radius)
         return bound, local
+
+    @functools.cached_property
+    def _round_columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per obstacle (K,): whether it is round, and its axis radius (inflated, less the margin)."""
+        is_round = np.zeros(self.count, np.bool_)
+        radius = np.zeros(self.count)
+        if self.round.size:
+            is_round[self.round] = True
+            radius[self.round] = self.radius[:, 0]
+        return is_round, radius
 
 
 def world_box(obstacle: Obstacle, inflate: float) -> tuple[tuple[float, ...], tuple[float, ...]]:

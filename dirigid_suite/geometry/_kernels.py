@@ -541,3 +541,31 @@ def exact_distances(local, kinds, sizes, rot_t, inflate, one_point):
         if np.isfinite(value[i]):
             index[i] = best
     return dist, world, value, normal, index, inside, inside_normal
+
+
+@_jit
+def stacked_lower_bound(points, rot_rows, origin, ext, use_abs, is_round, radius):
+    """``StackedBounds.lower_bound`` of points (P, 3): the points in every obstacle's frame (3K, P)
+    and the lower bounds (K, P) m of their signed distances, ``max_k (|p_k| - e_k)`` (``p_k`` itself
+    where ``use_abs`` is off), raised to the distance from the axis less ``radius`` for the round
+    obstacles (``is_round`` (K,), ``radius`` (K,)). ``rot_rows`` (3K, 3), ``origin``/``ext``/``use_abs``
+    (3K,), as ``StackedBounds`` holds them."""
+    num_p = points.shape[0]
+    num_k = rot_rows.shape[0] // 3
+    order = FMA_MIDDLE if num_p == 1 else FMA_FORWARD  # (3K, 3) @ (3, 1) runs in another BLAS kernel
+    local = np.empty((3 * num_k, num_p))
+    bound = np.empty((num_k, num_p))
+    for k in range(num_k):
+        for i in range(num_p):
+            x, y, z = points[i, 0], points[i, 1], points[i, 2]
+            best = -np.inf
+            for c in range(3):
+                r = 3 * k + c
+                v = _dot3(order, rot_rows[r, 0], rot_rows[r, 1], rot_rows[r, 2], x, y, z) - origin[r]
+                local[r, i] = v
+                best = _nmax(best, (abs(v) if use_abs[r] else v) - ext[r])
+            if is_round[k]:
+                lx, ly = local[3 * k, i], local[3 * k + 1, i]
+                best = _nmax(best, np.sqrt(lx * lx + ly * ly) - radius[k])
+            bound[k, i] = best
+    return local, bound
