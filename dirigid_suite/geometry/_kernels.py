@@ -1,5 +1,6 @@
-"""Compiled loops of the obstacle geometry: each kind's signed distance, and a model's whole obstacle
-projection (Eq. 9) from one state's points.
+"""Compiled loops of the obstacle geometry: each kind's signed distance, the stacked distance bounds
+and exact distances of one state's points to every obstacle, and a model's whole obstacle projection
+(Eq. 9) from those points.
 
 Helpers of :mod:`dirigid_suite.geometry` and of :func:`controllers.models.project_onto_obstacles`.
 Written as NumPy array expressions (``tests/geometry_reference.py`` keeps them as the reference),
@@ -13,8 +14,9 @@ per controller call on ``rope.wrapping_cylinder``; compiled, 30-40 us. The loops
 - the frame changes are NumPy matmuls of 3 x 3 matrices, which BLAS computes with fused
   multiply-adds in an order that depends on the shapes. :func:`_dot3` reproduces the orders measured
   with OpenBLAS: ``fma(a2, b2, fma(a1, b1, a0 b0))`` for a batch of several points or normals,
-  plain ``(a0 b0 + a1 b1) + a2 b2`` for one point and for the per-pair directions, and
-  ``fma(a2, b2, fma(a0, b0, a1 b1))`` for one normal and the per-pair normals.
+  plain ``(a0 b0 + a1 b1) + a2 b2`` for one point in a kind group's frames and for the per-pair
+  directions, and ``fma(a2, b2, fma(a0, b0, a1 b1))`` for one normal, the per-pair normals and one
+  point in the stacked frames.
 
 So where BLAS does what it did when measured, every number is the NumPy path's bit for bit (up to the
 sign of a zero: the commands of every controller on 540 recorded states were unchanged), and
