@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -213,3 +214,24 @@ def stacked_lower_bound_numpy(bounds, points: np.ndarray) -> tuple[np.ndarray, n
     if bounds.round.size:
         bound[bounds.round] = np.maximum(bound[bounds.round], axial)
     return bound, local
+
+
+def box_clearance_numpy(points: np.ndarray, boxes: list) -> float:
+    """Lower bound (m) of the distance from any of ``points`` (P, 3) to any obstacle: the distance
+    between the points' bounding box and each obstacle's world box, ``(lo, hi)`` corners (inf without
+    obstacles). Python floats: a handful of obstacles, and it runs once per state.
+    """
+    if not boxes or not len(points):
+        return math.inf
+    # Reduced along rows of a (3, P) copy: NumPy reduces the 3 columns of a (P, 3) array over the
+    # long axis several times slower. The ufuncs' own reductions skip the layer of ndarray.min.
+    coords = points.T.copy()
+    x0, y0, z0 = np.minimum.reduce(coords, axis=1).tolist()
+    x1, y1, z1 = np.maximum.reduce(coords, axis=1).tolist()
+    clearance2 = math.inf
+    for (lx, ly, lz), (hx, hy, hz) in boxes:
+        gx = lx - x1 if lx > x1 else (x0 - hx if x0 > hx else 0.0)
+        gy = ly - y1 if ly > y1 else (y0 - hy if y0 > hy else 0.0)
+        gz = lz - z1 if lz > z1 else (z0 - hz if z0 > hz else 0.0)
+        clearance2 = min(clearance2, gx * gx + gy * gy + gz * gz)
+    return math.sqrt(clearance2)

@@ -87,3 +87,14 @@ def test_compiled_lower_bound_matches_the_numpy_one():
         assert np.abs(local - want_local).max() <= 1e-15 and np.abs(bound - want_bound).max() <= 1e-15
         exact = np.stack([ObstacleSet([o], obstacles.inflate).signed_distance(points)[0] for o in obstacles.obstacles])
         assert np.all(bound <= exact)
+
+
+def test_compiled_box_clearance_is_the_python_one_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        obstacles = _random_set(rng)
+        points = rng.normal(scale=float(rng.choice([0.05, 0.5])), size=(int(rng.choice([1, 5, 60])), 3))
+        points += rng.normal(scale=0.5, size=3)
+        got = kernels.box_clearance(points, obstacles._box_array)
+        assert got == ref.box_clearance_numpy(points, obstacles._boxes)
+    assert kernels.box_clearance(np.zeros((0, 3)), obstacles._box_array) == np.inf

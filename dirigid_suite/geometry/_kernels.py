@@ -571,3 +571,26 @@ def stacked_lower_bound(points, rot_rows, origin, ext, use_abs, is_round, radius
                 best = _nmax(best, np.sqrt(lx * lx + ly * ly) - radius[k])
             bound[k, i] = best
     return local, bound
+
+
+@_jit
+def box_clearance(points, boxes):
+    """Lower bound (m) of the distance from any of ``points`` (P, 3) to any obstacle: the distance
+    between the points' bounding box and each obstacle's world box, ``boxes`` (K, 6) ``lo, hi``
+    corners (inf without obstacles or points)."""
+    num_p = points.shape[0]
+    if boxes.shape[0] == 0 or num_p == 0:
+        return np.inf
+    x0, y0, z0 = points[0, 0], points[0, 1], points[0, 2]
+    x1, y1, z1 = x0, y0, z0
+    for i in range(1, num_p):
+        x0, y0, z0 = min(x0, points[i, 0]), min(y0, points[i, 1]), min(z0, points[i, 2])
+        x1, y1, z1 = max(x1, points[i, 0]), max(y1, points[i, 1]), max(z1, points[i, 2])
+    clearance2 = np.inf
+    for k in range(boxes.shape[0]):
+        lx, ly, lz, hx, hy, hz = boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3], boxes[k, 4], boxes[k, 5]
+        gx = lx - x1 if lx > x1 else (x0 - hx if x0 > hx else 0.0)
+        gy = ly - y1 if ly > y1 else (y0 - hy if y0 > hy else 0.0)
+        gz = lz - z1 if lz > z1 else (z0 - hz if z0 > hz else 0.0)
+        clearance2 = min(clearance2, (gx * gx + gy * gy) + gz * gz)
+    return np.sqrt(clearance2)

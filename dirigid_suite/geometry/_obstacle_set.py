@@ -29,13 +29,12 @@ cheap bounds dismiss the (point, obstacle) pairs that a motion cannot bring into
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from dirigid_suite.geometry._groups import KindGroup, StackedBounds, world_box
-from dirigid_suite.geometry._kernels import KIND_CODES, exact_distances, project_from_points
+from dirigid_suite.geometry._kernels import KIND_CODES, box_clearance, exact_distances, project_from_points
 from dirigid_suite.geometry._obstacle import OBSTACLE_KINDS, Obstacle
 from dirigid_suite.geometry._segments import GRAZING_TOL
 
@@ -196,6 +195,11 @@ class ObstacleSet:
         self._boxes = [world_box(o, self._inflate) for o in self._obstacles]
 
     @functools.cached_property
+    def _box_array(self) -> np.ndarray:
+        """(K, 6) m: each obstacle's world box (``world_box``), lo then hi corners."""
+        return np.array([lo + hi for lo, hi in self._boxes], dtype=float).reshape(-1, 6)
+
+    @functools.cached_property
     def _flat(self) -> _FlatObstacles:
         """The obstacles as the compiled projection reads them (built on first use)."""
         return _FlatObstacles.of(len(self._obstacles), self._groups)
@@ -320,27 +324,6 @@ class _FlatObstacles:
         return out
 
 
-def _box_clearance(points: np.ndarray, boxes: list) -> float:
-    """Lower bound (m) of the distance from any of ``points`` (P, 3) to any obstacle: the distance
-    between the points' bounding box and each obstacle's world box, ``(lo, hi)`` corners (inf without
-    obstacles). Python floats: a handful of obstacles, and it runs once per state.
-    """
-    if not boxes or not len(points):
-        return math.inf
-    # Reduced along rows of a (3, P) copy: NumPy reduces the 3 columns of a (P, 3) array over the
-    # long axis several times slower. The ufuncs' own reductions skip the layer of ndarray.min.
-    coords = points.T.copy()
-    x0, y0, z0 = np.minimum.reduce(coords, axis=1).tolist()
-    x1, y1, z1 = np.maximum.reduce(coords, axis=1).tolist()
-    clearance2 = math.inf
-    for (lx, ly, lz), (hx, hy, hz) in boxes:
-        gx = lx - x1 if lx > x1 else (x0 - hx if x0 > hx else 0.0)
-        gy = ly - y1 if ly > y1 else (y0 - hy if y0 > hy else 0.0)
-        gz = lz - z1 if lz > z1 else (z0 - hz if z0 > hz else 0.0)
-        clearance2 = min(clearance2, gx * gx + gy * gy + gz * gz)
-    return math.sqrt(clearance2)
-
-
 def _at(a: np.ndarray, ip: np.ndarray | None) -> np.ndarray:
     """The columns ``ip`` (axis 1) of a per-(obstacle, point) array; all of them for None."""
     return a if ip is None else a[:, ip]
@@ -410,7 +393,8 @@ class ObstacleDistances:
     def _setup(self, obstacles: ObstacleSet, points: np.ndarray) -> None:
         self._set = obstacles
         self._points = points
-        self._clearance = _box_clearance(points, obstacles._boxes) - _BOUND_MARGIN
+        # A lower bound of every point's distance to every obstacle: their bounding boxes' distance.
+        self._clearance = box_clearance(points, obstacles._box_array) - _BOUND_MARGIN
         self._bound_: np.ndarray | None = None  # per (obstacle, point) lower bounds, when needed
         self._stacked_local: np.ndarray | None = None  # (3K, P): the points in every frame, with them
         self._reach_: np.ndarray | None = None
@@ -545,7 +529,6 @@ class ObstacleDistances:
             if self._nearest is None:
                 self._nearest = value, normal, nearest
             self._inside, self._inside_normal = inside, inside_normal
-            self._exact = [_GroupExact.of(local[index], dist[index], world[index]) for index, _ in self._set._groups]
         return self._flat_exact
 
     def segment_entry(self, dps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -651,9 +634,11 @@ class ObstacleDistances:
         return (np.arange(len(self._points)) if ip is None and candidates else ip), candidates, dots
 
     def _group(self, g: int) -> _GroupExact:
-        """The exact distances of kind group ``g`` (every group's computed on first use)."""
+        """The exact distances of kind group ``g``: views of every group's, computed on first use."""
         if self._exact[g] is None:
-            self._every_group()
+            dist, world, local = self._every_group()
+            index = self._set._groups[g][0]
+            self._exact[g] = _GroupExact.of(local[index], dist[index], world[index])
         return self._exact[g]
 
     def _pick_entries(self, ip: np.ndarray, v: np.ndarray, candidates: list):
