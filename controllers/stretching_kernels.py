@@ -17,9 +17,10 @@ NumPy formulas):
 - a path's length is NumPy's pairwise sum (:func:`_pairwise_sum`);
 - Numba compiles without fast-math: no reassociation and no fused multiply-adds.
 
-The model is not compiled this way: its products are NumPy matmuls over the grippers, which run in
-BLAS kernels with fused multiply-adds in orders not measured here (the obstacle geometry's 3 x 3
-frame changes are: :mod:`dirigid_suite.geometry._kernels`).
+The model's prediction is compiled too (:mod:`controllers.models.directional_kernels`), but not in
+the order of the NumPy products it replaced: those were BLAS matmuls over the grippers, with fused
+multiply-adds in orders not measured here, so it agrees with them to rounding. The obstacle
+geometry's 3 x 3 frame changes were measured and are reproduced (:mod:`dirigid_suite.geometry._kernels`).
 
 Compiled on first use and cached on disk (``cache=True``); nothing is compiled at import.
 """

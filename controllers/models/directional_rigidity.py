@@ -147,7 +147,7 @@ class DirectionalRigidityState(GeometryView):
     _trans_gain: np.ndarray = dataclasses.field(default=None, repr=False)
     # (P, G, 3): theta w_r r_ig; the rotation term is sum_g dth_g x _lever[:, g].
     _lever: np.ndarray = dataclasses.field(default=None, repr=False)
-    # Built on first use (see the properties below): the distances, and the batch maps.
+    # Built on first use (see the properties below): the distances, alpha's block matrix, every point's index.
     _lazy: dict = dataclasses.field(default_factory=dict, repr=False)
 
     @classmethod

@@ -104,21 +104,10 @@ def _nmin(a, b):
 
 
 @_jit
-def _box_core_2(q0, q1):
-    """_sd_box_core_2d of one column: (dist, direction along q0, along q1)."""
-    inner = _nmax(q0, q1)
-    face0 = q0 == inner
-    face1 = (q1 == inner) and not face0  # ties: keep the first face
-    if inner > 0.0 and q0 > 0.0 and q1 > 0.0:  # beside an edge: the general formula
-        outer = np.sqrt(q0 * q0 + q1 * q1)
-        scale = max(outer, _TINY)
-        return outer, q0 / scale, q1 / scale
-    return inner, 1.0 if face0 else 0.0, 1.0 if face1 else 0.0
-
-
-@_jit
 def _box_core_3(q0, q1, q2):
-    """_sd_box_core of one column: (dist, direction (3,) in the positive orthant)."""
+    """_sd_box_core of one column: (dist, direction (3,) in the positive orthant). With ``q2 = -inf``
+    it is _sd_box_core_2d of (q0, q1), the same numbers (the third excess is never the largest, never
+    positive, and adds 0 to the sum of squares)."""
     inner = _nmax(_nmax(q0, q1), q2)
     face0 = q0 == inner
     face1 = (q1 == inner) and not face0
@@ -150,7 +139,7 @@ def _distance(kind, s0, s1, s2, x, y, z):
         return length - s0, 1.0, 0.0, 0.0
     if kind == _CYLINDER:
         rho = np.sqrt(x * x + y * y)
-        dist, d0, d1 = _box_core_2(rho - s0, abs(z) - s1)
+        dist, d0, d1, _ = _box_core_3(rho - s0, abs(z) - s1, -np.inf)
         if rho > 0.0:
             ux, uy = x / rho, y / rho
         else:
@@ -367,25 +356,16 @@ def _segment_entry(kinds, sizes, rot_t, origin, inflate, local_order, world_orde
 
 
 @_jit
-def project_from_points(points, dp, clearance, reach, bound, dist, world, local, kinds, sizes, rot_t,
-                        origin, group_of, num_groups, inflate, bound_margin, away_margin, inward_tol, lift,
-                        passes):
+def project_from_points(points, dp, reach, bound, dist, world, local, kinds, sizes, rot_t, origin, group_of,
+                        num_groups, inflate, bound_margin, away_margin, inward_tol, lift, passes):
     """Eq. 9 on the displacements ``dp`` (N P, 3) (segment j from point ``j % P``), in place: the
     operations of ``controllers.models.directional_rigidity._project`` with the queries of
     ``ObstacleDistances`` (its state: ``reach`` (P,), ``bound``/``dist`` (K, P), ``world``/``local``
     (K, P, 3), every obstacle of the set in its order; ``group_of`` (K,) each obstacle's kind group)
-    and ``ObstacleSet.segment_entry``."""
+    and ``ObstacleSet.segment_entry``. The caller has tested ``ObstacleDistances.clear`` already."""
     num = dp.shape[0]
     num_p = points.shape[0]
     num_k = len(kinds)
-    if num == 0:
-        return
-    largest = 0.0
-    for j in range(num):
-        for c in range(3):
-            largest = max(largest, abs(dp[j, c]))
-    if 1.7320508075688775 * largest < clearance:  # ObstacleDistances.clear
-        return
     # The segments that may enter something (touched), and the kind groups near any of them: as in
     # ObstacleDistances._candidates, only those groups' pairs are candidates.
     vlens = np.empty(num)

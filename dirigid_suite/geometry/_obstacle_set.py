@@ -351,12 +351,6 @@ class _GroupExact:
         out.local, out.dist, out.world = local.transpose(2, 0, 1), dist, world
         return out
 
-    def take(self, index: np.ndarray) -> _GroupExact:
-        """The same for the points ``index`` (Q,) only."""
-        out = object.__new__(_GroupExact)
-        out.local, out.dist, out.world = self.local[:, :, index], self.dist[:, index], self.world[:, index]
-        return out
-
 
 class ObstacleDistances:
     """An :class:`ObstacleSet` seen from fixed points ``p_i`` (P, 3): distances and segment entries.
@@ -479,7 +473,7 @@ class ObstacleDistances:
         out._bound_ = None if self._bound_ is None else self._bound_[:, index]
         out._stacked_local = None if self._stacked_local is None else self._stacked_local[:, index]
         out._reach_ = None if self._reach_ is None else self._reach_[index]
-        out._exact = [None if e is None else e.take(index) for e in self._exact]
+        out._exact = [None] * len(self._exact)  # views, rebuilt from _flat_exact on use
         out._inside, out._inside_normal = None, None
         if self._inside is not None:
             out._inside, out._inside_normal = self._inside[index], self._inside_normal[index]
@@ -501,7 +495,7 @@ class ObstacleDistances:
         reach, bound = self._reach, self._bound
         flat = self._set._flat
         dist, world, local = self._every_group()
-        project_from_points(self._points, dps, self._clearance, reach, bound, dist, world, local,
+        project_from_points(self._points, dps, reach, bound, dist, world, local,
                             flat.kinds, flat.sizes, flat.rot_t, flat.origin, flat.group_of,
                             len(self._set._groups), self._set.inflate, _BOUND_MARGIN, _AWAY_MARGIN,
                             inward_tol, lift, passes)
