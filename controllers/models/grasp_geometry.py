@@ -24,6 +24,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from controllers.models.grasp_kernels import grasp_state
+
 # rho_ig at or below this (metres) means point i is held by gripper g: it moves rigidly with it.
 RIGID_RHO = 1e-12
 # Below this length (metres) a direction is undefined (alpha = 1 then).
@@ -96,28 +98,13 @@ def _all_finite(arr: np.ndarray) -> bool:
 
 
 def _state_arrays(points, gripper_pos, gripper_rot, num_p: int, num_g: int):
-    """Validated float64 copies of ``points`` ``(P, 3)``, ``gripper_pos`` ``(G, 3)``, ``gripper_rot``
-    ``(G, 3, 3)``: copies, so that a state does not change when the caller reuses its buffers.
-
-    The three share one buffer, copied and checked in two NumPy calls when they are float64 arrays
-    (this runs on every model call); otherwise, and on any failure, :func:`check_array` converts each
-    and words the error.
-    """
+    """``points`` ``(P, 3)``, ``gripper_pos`` ``(G, 3)``, ``gripper_rot`` ``(G, 3, 3)`` as C-contiguous
+    float64 arrays, else the ValueError of :func:`check_array` that names the first bad one (the
+    slow path of :meth:`GraspGeometry.compute`, whose compiled loop then copies them)."""
     shapes = ((num_p, 3), (num_g, 3), (num_g, 3, 3))
-    arrays = (points, gripper_pos, gripper_rot)
-    # The usual call passes float64 arrays: attribute checks only, then one copy into one buffer.
-    if (
-        type(points) is np.ndarray and type(gripper_pos) is np.ndarray and type(gripper_rot) is np.ndarray
-        and _is_f64(points) and _is_f64(gripper_pos) and _is_f64(gripper_rot)
-        and points.shape == shapes[0] and gripper_pos.shape == shapes[1] and gripper_rot.shape == shapes[2]
-    ):
-        buf = np.concatenate((points.ravel(), gripper_pos.ravel(), gripper_rot.ravel()))
-        if _all_finite(buf):
-            a, b = 3 * num_p, 3 * num_p + 3 * num_g
-            return buf[:a].reshape(num_p, 3), buf[a:b].reshape(num_g, 3), buf[b:].reshape(num_g, 3, 3)
     names, labels = ("points", "gripper_pos", "gripper_rot"), (("P", "3"), ("G", "3"), ("G", "3", "3"))
-    checked = zip(names, arrays, shapes, labels, strict=True)
-    return tuple(check_array(name, a, shape, lab, copy=True) for name, a, shape, lab in checked)
+    checked = zip(names, (points, gripper_pos, gripper_rot), shapes, labels, strict=True)
+    return tuple(np.ascontiguousarray(check_array(name, a, shape, lab)) for name, a, shape, lab in checked)
 
 
 def _shape_text(shape: tuple, labels: tuple) -> str:
@@ -214,8 +201,6 @@ class GraspTopology:
     # Scatter layouts of rotation_map() and dot_map(), which are rebuilt every state.
     _rot_layout: tuple = dataclasses.field(default=(), repr=False)
     _dot_dst: np.ndarray | None = dataclasses.field(default=None, repr=False)
-    # (P*G*3,) flat indices of p_c(i,g) in the flattened points: d is one 1-D take per state.
-    _closest_flat: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     def __repr__(self) -> str:
         return f"GraspTopology(P={self.num_points}, G={self.num_grippers})"
@@ -285,10 +270,8 @@ class GraspTopology:
         rot_layout = _rotation_layout(num_p, num_g)
         p, g, k = np.meshgrid(np.arange(num_p), np.arange(num_g), np.arange(3), indexing="ij")
         dot_dst = (((g * 3 + k) * num_p + p) * num_g + g).ravel()
-        closest_flat = (closest[:, :, None] * 3 + np.arange(3)).ravel()
-        _readonly(closest, rho, rigid, theta, inv_rho, dot_dst, closest_flat, *rot_layout)
-        return cls(sets, closest, rho, rigid, theta, inv_rho, _rot_layout=rot_layout, _dot_dst=dot_dst,
-                   _closest_flat=closest_flat)
+        _readonly(closest, rho, rigid, theta, inv_rho, dot_dst, *rot_layout)
+        return cls(sets, closest, rho, rigid, theta, inv_rho, _rot_layout=rot_layout, _dot_dst=dot_dst)
 
 
 # dth x r = M(r) dth with M = [[0, r_z, -r_y], [-r_z, 0, r_x], [r_y, -r_x, 0]]:
@@ -396,11 +379,19 @@ class GraspGeometry:
         """Validate the inputs and compute the state's quantities (the topology comes from the cache)."""
         topo = grasp_topology(rest_geodesic, grasped)
         num_p, num_g = topo.closest.shape
-        pts, pos, rot = _state_arrays(points, gripper_pos, gripper_rot, num_p, num_g)
-        d = pts.reshape(-1).take(topo._closest_flat).reshape(num_p, num_g, 3)
-        d -= pts[:, None, :]
-        d_norm = np.sqrt(np.einsum("pgk,pgk->pg", d, d))
-        r = pts[:, None, :] - pos[None, :, :]
+        # The usual call passes C-contiguous float64 arrays of the right shapes: the compiled loop
+        # copies and checks them itself. Anything else is converted (and any error worded) first.
+        if not (
+            type(points) is np.ndarray and type(gripper_pos) is np.ndarray and type(gripper_rot) is np.ndarray
+            and _is_f64(points) and _is_f64(gripper_pos) and _is_f64(gripper_rot)
+            and points.shape == (num_p, 3) and gripper_pos.shape == (num_g, 3) and gripper_rot.shape == (num_g, 3, 3)
+            and points.flags.c_contiguous and gripper_pos.flags.c_contiguous and gripper_rot.flags.c_contiguous
+        ):
+            points, gripper_pos, gripper_rot = _state_arrays(points, gripper_pos, gripper_rot, num_p, num_g)
+        finite, pts, pos, rot, d, d_norm, r = grasp_state(points, gripper_pos, gripper_rot, topo.closest)
+        if not finite:
+            _state_arrays(points, gripper_pos, gripper_rot, num_p, num_g)  # raises, naming the array
+            raise ValueError("the state contains NaN or inf")
         return construct(cls, topology=topo, points=pts, gripper_pos=pos, gripper_rot=rot, d=d, d_norm=d_norm, r=r)
 
     def __repr__(self) -> str:
