@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from controllers.constraint_kernels import constraint_margins
 from controllers.motion import point_motion_map, skew, vector_norms
 from controllers.rest_paths import grasp_pairs
 from controllers.stretching_rows import StretchRowParams, StretchRows, pair_rows, path_rows
@@ -112,50 +113,66 @@ class ConstraintSet:
         return self._linear
 
     def violation(self, dq: np.ndarray) -> np.ndarray:
-        """(2G + G + links + cones,) non-negative violations of every exact constraint (0 = satisfied):
-        step norms, rotation bounds, collision rows, link rows, cones."""
-        return np.maximum(np.concatenate(list(self._margins(dq))), 0.0)
+        """(2G + G + links + rows + cones,) non-negative violations of every exact constraint (0 =
+        satisfied): step norms, rotation bounds, collision rows, link and stretching rows, cones."""
+        return np.maximum(self.margins(dq), 0.0)
 
-    def _margins(self, dq: np.ndarray):
-        """The constraints' signed excesses (> 0: violated), in :meth:`violation`'s order, one part
-        at a time: (2G,) step norms and rotations, (G + links + rows,) linear rows, (cones,) cones."""
-        c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        yield self.step.margins(c)
-        rows = self.collision_rhs - np.einsum("gk,gk->g", self.collision_normal, c[:, :3])
-        extra = self._extra
-        yield rows if extra is None else np.concatenate([rows, extra[1] - extra[0] @ c.ravel()])
-        # math.sqrt(v @ v) is np.linalg.norm(v) of a vector, bit for bit, without its overhead.
-        yield np.array([k.cos_half * math.sqrt(v @ v) - k.axis @ v
-                        for k in self.cones for v in (k.motion_map @ c[k.gripper],)], float)
+    def margins(self, dq: np.ndarray) -> np.ndarray:
+        """The constraints' signed excesses (> 0: violated), in :meth:`violation`'s order: one
+        compiled loop (:func:`controllers.constraint_kernels.constraint_margins`)."""
+        c = np.ascontiguousarray(np.asarray(dq, float).reshape(self.num_grippers, 6))
+        step = self.step
+        rows, rows_rhs = self._extra_rows
+        return constraint_margins(c, step.d_max, step.rotation_weight**2, step.max_rotation, self._collision[0],
+                                  self._collision[1], rows, rows_rhs, *self._cone_arrays)
 
     def feasible(self, dq: np.ndarray, tol: float = 1e-9) -> bool:
-        """Whether every violation is at most ``tol``: the parts of :meth:`violation` in turn, stopping
-        at the first that fails (most infeasible commands break a step bound or a linear row).
-        ``max(x, 0) <= tol`` is ``x <= tol`` for ``tol >= 0`` and never holds for ``tol < 0`` (NaN
-        fails both), so a part is tested on its largest margin, without clipping it."""
-        for part in self._margins(dq):
-            if part.size and not (tol >= 0.0 and float(part.max()) <= tol):
-                return False
-        return True
+        """Whether every violation is at most ``tol``. ``max(x, 0) <= tol`` is ``x <= tol`` for ``tol
+        >= 0`` and never holds for ``tol < 0`` (a NaN fails both), so the test reads the largest
+        margin, without clipping."""
+        return tol >= 0.0 and float(self.margins(dq).max()) <= tol
+
+    @functools.cached_property
+    def _collision(self) -> tuple[np.ndarray, np.ndarray]:
+        """The collision normals and right-hand sides as C-contiguous float64 (the loop's inputs)."""
+        return (np.ascontiguousarray(self.collision_normal, float).reshape(self.num_grippers, 3),
+                np.ascontiguousarray(self.collision_rhs, float).reshape(self.num_grippers))
+
+    @functools.cached_property
+    def _extra_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`_extra` as (R, 6G), (R,) arrays, empty without any."""
+        extra = self._extra
+        if extra is None:
+            return np.zeros((0, 6 * self.num_grippers)), np.zeros(0)
+        return np.ascontiguousarray(extra[0]), np.ascontiguousarray(extra[1])
+
+    @functools.cached_property
+    def _cone_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The cones stacked: gripper (C,), motion map (C, 3, 6), axis (C, 3), cos_half (C,)."""
+        ks = self.cones
+        return (np.array([k.gripper for k in ks], np.int64),
+                np.array([k.motion_map for k in ks], float).reshape(len(ks), 3, 6),
+                np.array([k.axis for k in ks], float).reshape(len(ks), 3),
+                np.array([k.cos_half for k in ks], float))
 
     def active(self, dq: np.ndarray, tol: float = 1e-7) -> tuple[str, ...]:
-        """Names of the constraints active (tight within ``tol``) at ``dq``."""
-        c = np.asarray(dq, float).reshape(self.num_grippers, 6)
-        # Compared as Python floats: the per-gripper tests read scalars, cheaper from lists.
-        norms, rots = self.step.norms(c).tolist(), self.step.rotations(c).tolist()
-        slack = (np.einsum("gk,gk->g", self.collision_normal, c[:, :3]) - self.collision_rhs).tolist()
-        names = [f"step{g}" for g, v in enumerate(norms) if v >= self.d_max - tol]
-        names += [f"rotation{g}" for g, v in enumerate(rots) if v >= self.step.max_rotation - tol]
-        names += [f"collision{g}" for g, v in enumerate(slack) if v <= tol]
-        if len(self.link_rhs):
-            link_slack = self.link_rows @ c.ravel() - self.link_rhs
-            names += [f"link{r}" for r in np.flatnonzero(link_slack <= tol)]
-        if self.stretch is not None and len(self.stretch.rhs):
-            slack = self.stretch.rows @ c.ravel() - self.stretch.rhs
-            names += [f"{self.stretch.kind[r]}{r}" for r in np.flatnonzero(slack <= tol)]
-        for k in self.cones:
-            v = k.motion_map @ c[k.gripper]
-            if k.axis @ v - k.cos_half * math.sqrt(v @ v) <= tol:  # math.sqrt(v @ v) is norm(v), bit for bit
+        """Names of the constraints active (tight within ``tol``: margin >= -tol) at ``dq``, in
+        :meth:`violation`'s order: ``step{g}``, ``rotation{g}``, ``collision{g}``, ``link{r}``, the
+        stretching rows as ``{kind}{r}``, ``cone{g}{k}``."""
+        num_g, num_l = self.num_grippers, len(self.link_rhs)
+        kinds = () if self.stretch is None else self.stretch.kind
+        rows = 3 * num_g + num_l + len(kinds)
+        names = []
+        for i in np.flatnonzero(self.margins(dq) >= -tol).tolist():
+            if i < 3 * num_g:
+                names.append(("step", "rotation", "collision")[i // num_g] + str(i % num_g))
+            elif i < 3 * num_g + num_l:
+                names.append(f"link{i - 3 * num_g}")
+            elif i < rows:
+                r = i - 3 * num_g - num_l
+                names.append(f"{kinds[r]}{r}")
+            else:
+                k = self.cones[i - rows]
                 names.append(f"cone{k.gripper}{k.other}")
         return tuple(names)
 
