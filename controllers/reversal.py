@@ -18,7 +18,10 @@ Measured (seeds 0-9, with the path rows on the path's own stretch): counting eve
 targets never reached); counting them only while taut, 0.068 m, as without damping, while the rope
 wrapping's full-step reversals fell from 35% of steps (worst seed, no damping) to 3.2%. Its cost:
 held taut the rope is damped on about 90% of steps, and a call takes 0.8 more Gauss-Newton
-iterations and 3 more model evaluations (rope wrapping, seed 0).
+iterations and 3 more model evaluations (rope wrapping, seed 0). Also measured and not kept:
+on a slack object, counting a reversal from the second full-step reversal in a row (the zig path's
+end turns back on 73-86% of its steps): the zig path's mean final error went from 0.086 to 0.187 m
+(seeds 0-9), with 1.3% of steps reversing: damped, the grippers settle short of the last targets.
 """
 
 from __future__ import annotations

@@ -144,7 +144,8 @@ def _point_motion(p, points, gripper_pos, has_anchor, anchors, anchored, rest_ge
 
 @numba.njit(cache=True)
 def pair_row_values(points, gripper_pos, pairs, anchors, anchored, rest_geodesic, held, safe_rho, inv, inv_sum,
-                    theta, w_r, nearest, any_held, held_theta, rho_near, k_D, pair_follow, kappa, gamma_t, cap):
+                    theta, w_r, nearest, any_held, held_theta, rho_near, spanned, k_D, pair_follow, kappa, gamma_t,
+                    cap):
     """Rows ``a`` (R, 6G), right-hand sides (R,) and ``sum_g |a_g|`` (R,) of the pairs (R, 2).
 
     The per-point arrays are :func:`controllers.stretching_rows._motion_static`'s; ``anchors`` (P,)
@@ -170,8 +171,9 @@ def pair_row_values(points, gripper_pos, pairs, anchors, anchored, rest_geodesic
         e0, e1, e2 = vx / safe, vy / safe, vz / safe
         # The end farther from every grasp lags by pair_follow (ties: i is the far end).
         far_i = rho_near[i] >= rho_near[j]
-        w_j = 1.0 if far_i else pair_follow
-        w_i = pair_follow if far_i else 1.0
+        lag = 1.0 if (spanned[i] and spanned[j]) else pair_follow
+        w_j = 1.0 if far_i else lag
+        w_i = lag if far_i else 1.0
         total = 0.0
         for g in range(num_g):
             sq = 0.0

@@ -28,7 +28,12 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   predicted ``dl`` and ``s = l / rho_ij``: ``a . dq >= min(kappa l (s - gamma_t') / s,
   pair_cap d_max sum_g |a_g|)``, ``gamma_t' = gamma_s - pair_margin``. The end of a pair farther
   from every grasp is taken to follow its modelled motion only by ``pair_follow`` (the object's
-  far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row.
+  far side lags behind a gripper: friction, mass), so a pair next to a grasp still gets a row;
+  except on a rope, for a pair whose both ends lie on the rope between two grippers (on their rest
+  path or held by one of them): that path's row already bounds how far a pull along the rope
+  lengthens it, and the lag there braked only the zig path's last corrections
+  (:attr:`StretchRowParams.pair_follow`). A cloth keeps the lag on every pair (the sheet beside a
+  path drags on it), and so does a rope held by one gripper (no path row).
 
 Where the rows fall short, measured (``cloth.passing_single_pole``, MuJoCo 4.2.0): gamma is nearly
 always reached on an edge next to a grasp (the corner edges 1-2 and 18-19: seed 4 at the defaults,
@@ -99,6 +104,17 @@ class StretchRowParams:
             slack object's pull (seed 0 of the drag reached 0.021 m at step 130, then pulled on, up
             to the whole bound and consecutive commands alike, as the rope slid past its targets:
             4.9 m by step 290).
+            Kept: no lag on a rope's pairs between two grippers (the module docstring; seeds 0-9,
+            mean final error): the zig path 0.086 -> 0.043 m (cone-only 0.052), the rope wrapping
+            13.16 -> 13.26 (cone-only 12.95) with max gamma 1.090-1.095 and no step above gamma_s + 0.02,
+            the unseen box edge 0.148 -> 0.079 and diagonal drag 0.546 -> 0.589. Late in the zig
+            path both controllers turn back at nearly the full step on 73-86% of steps (seed 4, last
+            200 steps) while the match error flips between a few values; over those 200 steps
+            ``dirigid`` averaged 0.081 m (every seed 0.055-0.116) against the cone-only 0.041 (all
+            0.040-0.043): its pair rows next to the grasps kept the grippers from the pull along the
+            rope that the last targets need. The same rule on every object with two grippers (the
+            lag ramped from none at a pair's rest length to ``pair_follow`` at ``gamma_t'``, seeds
+            0-4) took the pole's worst seed to 8.4% of steps above gamma_s + 0.02.
             Also not kept (seeds 0-9): the model as it is (1) on every pair with a grasped end:
             zig path 0.077 m, the pole's max gamma 1.206; the far end held still on an
             over-strained pair (the lag growing from ``pair_follow`` at ``gamma_t'`` to a fixed end
@@ -157,8 +173,14 @@ def _topology(scene) -> dict:
     one_end = edges[grasped[edges[:, 0]] != grasped[edges[:, 1]]]
     iu = np.triu_indices(scene.num_points, 1)
     ends = np.sort(one_end, axis=1)
+    # A rope's points on a path between two grippers or held by one of them: the path's row bounds
+    # how far a pull along the rope lengthens a pair of them (pair_rows: no lag).
+    spanned = np.zeros(scene.num_points, bool)
+    if scene.kind == "rope":
+        for g, k, p, _ in paths:
+            spanned[p] = spanned[scene.grasped[g]] = spanned[scene.grasped[k]] = True
     return {"paths": paths, "nearest": nearest, "rho_g": rho_g, "rho_near": rho_g.min(axis=1), "grasped": grasped,
-            "one_end": one_end,
+            "one_end": one_end, "spanned": spanned,
             "one_end_keys": np.unique(ends[:, 0] * scene.num_points + ends[:, 1]), "free": ~grasped,
             "pair_keys": iu[0] * scene.num_points + iu[1],
             "inv_rho": 1.0 / distance.squareform(rho, checks=False)}
@@ -348,7 +370,8 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
         points, np.asarray(gripper_pos, float), pairs, anchors, np.flatnonzero(anchors), scene.rest_geodesic,
         static["held"],
         static["safe_rho"], static["inv"], static["inv_sum"], static["theta"], static["w_r"], static["nearest"],
-        static["any_held"], static["held_theta"], top["rho_near"], params.k_D, params.pair_follow, params.kappa,
+        static["any_held"], static["held_theta"], top["rho_near"], top["spanned"], params.k_D, params.pair_follow,
+        params.kappa,
         scene.gamma_s - params.pair_margin, params.pair_cap * d_max)
     # A pair the grippers cannot change (both ends held by one gripper, or both anchored) gets no row.
     keep = block > 1e-9

@@ -38,8 +38,9 @@ def _reference_pair_rows(scene, points, gripper_pos, obstacle_distance, d_max, p
     length = vector_norms(vec, axis=1)
     e = vec / np.maximum(length, 1e-12)[:, None]
     far_i = top["rho_near"][i] >= top["rho_near"][j]
-    w_j = np.where(far_i, 1.0, params.pair_follow)
-    w_i = np.where(far_i, params.pair_follow, 1.0)
+    lag = np.where(top["spanned"][i] & top["spanned"][j], 1.0, params.pair_follow)
+    w_j = np.where(far_i, 1.0, lag)
+    w_i = np.where(far_i, lag, 1.0)
     a = -np.einsum("rk,rkn->rn", e, w_j[:, None, None] * motion[inverse[:, 1]]
                    - w_i[:, None, None] * motion[inverse[:, 0]])
     block = vector_norms(a.reshape(len(a), -1, 6), axis=2).sum(axis=1)

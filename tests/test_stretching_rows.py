@@ -152,3 +152,19 @@ def test_with_pair_follow_zero_the_far_end_of_a_pair_stays_put():
     # predicts almost no change; with the far end lagging it predicts the near end's whole motion.
     as_model = pair_rows(scene, points, pos, None, scene.d_max, dataclasses.replace(PARAMS, pair_follow=1.0))
     assert np.abs(rows.rows).sum() > np.abs(as_model.rows).sum()
+
+
+def test_a_rope_between_two_grippers_has_no_lag_and_a_lone_gripper_keeps_it():
+    # Held at both ends, every pair of the rope lies on the path between the grippers, whose path
+    # row bounds a pull along it: pair_follow changes nothing. One gripper has no path row: the
+    # lag stays (it is that rope's only brake on a pull).
+    from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
+
+    scene, obs = _reset("rope", "wrapping_cylinder")
+    one_env = dirigid_suite.load_scene(EXTRA_SCENES["rope_one_gripper_pole"](), random=0)
+    for sc, ob, changes in ((scene, obs, False), (one_env.task.scene, one_env.reset().observation, True)):
+        points, pos = np.asarray(ob["points"]), ob["gripper_pos"]
+        lagging = pair_rows(sc, points, pos, None, sc.d_max, dataclasses.replace(PARAMS, pair_follow=0.0))
+        as_model = pair_rows(sc, points, pos, None, sc.d_max, dataclasses.replace(PARAMS, pair_follow=1.0))
+        assert len(lagging.rhs) > 0
+        assert (lagging.rows.shape != as_model.rows.shape or not np.array_equal(lagging.rows, as_model.rows)) == changes
