@@ -108,13 +108,15 @@ class StretchRowParams:
             mean final error): the zig path 0.086 -> 0.043 m (cone-only 0.052), the rope wrapping
             13.16 -> 13.26 (cone-only 12.95) with max gamma 1.090-1.095 and no step above gamma_s + 0.02,
             the unseen box edge 0.148 -> 0.079 and diagonal drag 0.546 -> 0.589. Late in the zig
-            path both controllers turn back at nearly the full step on 73-86% of steps (seed 4, last
-            200 steps) while the match error flips between a few values; over those 200 steps
-            ``dirigid`` averaged 0.081 m (every seed 0.055-0.116) against the cone-only 0.041 (all
-            0.040-0.043): its pair rows next to the grasps kept the grippers from the pull along the
-            rope that the last targets need. The same rule on every object with two grippers (the
-            lag ramped from none at a pair's rest length to ``pair_follow`` at ``gamma_t'``, seeds
-            0-4) took the pole's worst seed to 8.4% of steps above gamma_s + 0.02.
+            path both controllers turn back at nearly the full step on 73-87% of steps while the
+            match error flips between a few values; over the last 200 steps ``dirigid`` averaged
+            0.081 m (seeds 0.055-0.116) against the cone-only 0.041 (all 0.040-0.043): its pair rows
+            next to the grasps kept the grippers from the pull along the rope that the last targets
+            need. Without the lag there it averages 0.065 m (0.041-0.089): better, still above the
+            cone-only controller, so the last step's 0.043 is partly where the flipping error lands.
+            The same rule on every object with two grippers (the lag ramped from none at a pair's
+            rest length to ``pair_follow`` at ``gamma_t'``, seeds 0-4) took the pole's worst seed to
+            8.4% of steps above gamma_s + 0.02.
             Also not kept (seeds 0-9): the model as it is (1) on every pair with a grasped end:
             zig path 0.077 m, the pole's max gamma 1.206; the far end held still on an
             over-strained pair (the lag growing from ``pair_follow`` at ``gamma_t'`` to a fixed end
