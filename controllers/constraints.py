@@ -80,19 +80,17 @@ class ConstraintSet:
         return self.step.d_max
 
     @functools.cached_property
-    def _extra(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The link rows, then the stretching rows (those present), stacked: ``(R, 6G)``, ``(R,)``;
-        None without any. Built once per set: every feasibility test of a call re-uses them (the
-        set is frozen, so the cache cannot go stale)."""
-        rows, rhs = [], []
+    def _extra(self) -> tuple[np.ndarray, np.ndarray]:
+        """The link rows, then the stretching rows (those present), stacked: ``(R, 6G)``, ``(R,)``
+        read-only C-contiguous float64, ``R = 0`` without any. Built once per set: every feasibility
+        test of a call re-uses them (the set is frozen, so the cache cannot go stale)."""
+        rows, rhs = [np.zeros((0, 6 * self.num_grippers))], [np.zeros(0)]
         if len(self.link_rhs):
             rows.append(self.link_rows)
             rhs.append(self.link_rhs)
         if self.stretch is not None and len(self.stretch.rhs):
             rows.append(self.stretch.rows)
             rhs.append(self.stretch.rhs)
-        if not rows:
-            return None
         return _read_only(np.vstack(rows)), _read_only(np.concatenate(rhs))
 
     @functools.cached_property
@@ -102,10 +100,8 @@ class ConstraintSet:
         a = np.zeros((self.num_grippers, n))
         for g in range(self.num_grippers):
             a[g, 6 * g : 6 * g + 3] = self.collision_normal[g]
-        extra = self._extra
-        if extra is None:
-            return _read_only(a), _read_only(np.concatenate([self.collision_rhs]))
-        return _read_only(np.vstack([a, extra[0]])), _read_only(np.concatenate([self.collision_rhs, extra[1]]))
+        rows, rhs = self._extra
+        return _read_only(np.vstack([a, rows])), _read_only(np.concatenate([self.collision_rhs, rhs]))
 
     def linear_rows(self) -> tuple[np.ndarray, np.ndarray]:
         """Every linear row ``A dq >= b`` (read-only ``(R, 6G)``, ``(R,)``): the gripper collision
@@ -122,7 +118,7 @@ class ConstraintSet:
         compiled loop (:func:`controllers.constraint_kernels.constraint_margins`)."""
         c = np.ascontiguousarray(np.asarray(dq, float).reshape(self.num_grippers, 6))
         step = self.step
-        rows, rows_rhs = self._extra_rows
+        rows, rows_rhs = self._extra
         return constraint_margins(c, step.d_max, step.rotation_weight**2, step.max_rotation, self._collision[0],
                                   self._collision[1], rows, rows_rhs, *self._cone_arrays)
 
@@ -137,14 +133,6 @@ class ConstraintSet:
         """The collision normals and right-hand sides as C-contiguous float64 (the loop's inputs)."""
         return (np.ascontiguousarray(self.collision_normal, float).reshape(self.num_grippers, 3),
                 np.ascontiguousarray(self.collision_rhs, float).reshape(self.num_grippers))
-
-    @functools.cached_property
-    def _extra_rows(self) -> tuple[np.ndarray, np.ndarray]:
-        """:attr:`_extra` as (R, 6G), (R,) arrays, empty without any."""
-        extra = self._extra
-        if extra is None:
-            return np.zeros((0, 6 * self.num_grippers)), np.zeros(0)
-        return np.ascontiguousarray(extra[0]), np.ascontiguousarray(extra[1])
 
     @functools.cached_property
     def _cone_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ def _numpy_margins(cons: ConstraintSet, dq: np.ndarray) -> np.ndarray:
     """The excesses as NumPy expressions: step norms and rotations, einsum, a matmul, one cone at a time."""
     c = np.asarray(dq, float).reshape(cons.num_grippers, 6)
     parts = [cons.step.margins(c), cons.collision_rhs - np.einsum("gk,gk->g", cons.collision_normal, c[:, :3])]
-    rows, rhs = cons._extra_rows
+    rows, rhs = cons._extra
     parts.append(rhs - rows @ c.ravel())
     parts.append(np.array([k.cos_half * math.sqrt(v @ v) - k.axis @ v
                            for k in cons.cones for v in (k.motion_map @ c[k.gripper],)], float))
@@ -46,7 +46,7 @@ def test_margins_feasibility_and_active_names_match_the_numpy_formulas(domain, t
         obs = dict(obs, stretch_ratio=np.float64(scene.gamma_s + 0.03))  # cones on
         for params in (None, StretchRowParams()):
             cons = build_constraints(scene, obs, 0.023, 0.4, stretching=params)
-            cones, rows = cones + len(cons.cones), rows + len(cons._extra_rows[1])
+            cones, rows = cones + len(cons.cones), rows + len(cons._extra[1])
             for _ in range(40):
                 dq = rng.normal(size=6 * scene.num_grippers) * scene.d_max * rng.uniform(0.01, 1.5)
                 ref = _numpy_margins(cons, dq)

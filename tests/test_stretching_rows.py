@@ -15,6 +15,7 @@ from controllers.constraints import build_constraints
 from controllers.models import DirectionalRigidity
 from controllers.projection import feasible_set
 from controllers.stretching_rows import StretchRowParams, linear_motion, pair_rows, path_rows, strained_pairs
+from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
 from dirigid_suite.metrics import stretch_ratio
 from dirigid_suite.transforms import quat_to_rot
 
@@ -158,8 +159,6 @@ def test_a_rope_between_two_grippers_has_no_lag_and_a_lone_gripper_keeps_it():
     # Held at both ends, every pair of the rope lies on the path between the grippers, whose path
     # row bounds a pull along it: pair_follow changes nothing. One gripper has no path row: the
     # lag stays (it is that rope's only brake on a pull).
-    from dirigid_suite.experiments.extra_scenes import EXTRA_SCENES
-
     scene, obs = _reset("rope", "wrapping_cylinder")
     one_env = dirigid_suite.load_scene(EXTRA_SCENES["rope_one_gripper_pole"](), random=0)
     for sc, ob, changes in ((scene, obs, False), (one_env.task.scene, one_env.reset().observation, True)):
