@@ -198,7 +198,8 @@ class ConstraintSet:
                 self, stretch=dataclasses.replace(st, rhs=np.minimum(st.rhs, 0.0)))
             growing = st.rhs > 0
             only = dataclasses.replace(st, rows=st.rows[growing], rhs=np.zeros(int(growing.sum())),
-                                       kind=tuple(k for k, g in zip(st.kind, growing, strict=True) if g))
+                                       kind=tuple(k for k, g in zip(st.kind, growing, strict=True) if g),
+                                       pairs=None if st.pairs is None else st.pairs[growing])
             if growing.any():
                 yield "only the growing stretching rows", dataclasses.replace(self, stretch=only)
             if self.cones:
@@ -283,7 +284,7 @@ def _stretch_anchors(scene, every_grasped: bool = False) -> tuple[tuple[int, int
 
 def build_constraints(scene, observation: dict, l_c: float, s_s: float,
                       step: StepBound | None = None, stretching: StretchRowParams | None = None,
-                      distances=None) -> ConstraintSet:
+                      distances=None, pair_offsets: dict | None = None) -> ConstraintSet:
     """The constraints of §5 at ``observation``.
 
     Args:
@@ -296,6 +297,8 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
             on every grasped point at the edge of a grasp); None: the paper's cone only.
         distances: the state's :class:`~dirigid_suite.geometry.ObstacleDistances` if the caller has
             them (shared, not recomputed).
+        pair_offsets: corrections of the pair rows' right-hand sides by their last prediction error
+            (:class:`~controllers.pair_observer.PairObserver`), or None.
 
     When a gripper is already closer than ``l_c``, the collision row asks it to back off by at most
     half a step bound, so that the step bound and the collision rows alone always leave a command
@@ -329,9 +332,11 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         if distances is None and scene.obstacles:
             distances = scene.obstacle_set.distances(points)
         distance = None if distances is None else distances.dist
-        pair = pair_rows(scene, points, pos, distance, d_max, stretching)
+        pair = pair_rows(scene, points, pos, distance, d_max, stretching, pair_offsets)
+        pair_index = np.zeros((0, 2), np.int64) if pair.pairs is None else pair.pairs
+        pairs = np.vstack([np.full((len(path.rhs), 2), -1, np.int64), pair_index])
         stretch = StretchRows(np.vstack([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),
-                              path.kind + pair.kind)
+                              path.kind + pair.kind, pairs)
     return ConstraintSet(scene.num_grippers, step, normal, rhs, tuple(cones), active, link_rows, link_rhs,
                          stretch)
 

@@ -40,6 +40,7 @@ from controllers.dirigid_pgd import DirigidParams
 from controllers.dirigid_residual import ResidualMap, point_parameters, point_prediction, point_residual, point_rows
 from controllers.gauss_newton import gauss_newton
 from controllers.models import DirectionalRigidity
+from controllers.pair_observer import PairObserver
 from controllers.problem import Problem
 from controllers.projection import feasible_set, project
 from controllers.registry import register
@@ -197,6 +198,7 @@ class DirigidController(Controller):
         self._lam_g = None
         self._failures = 0
         self._damper = ReversalDamper(cfg.reversal_shrink)
+        self._observer = PairObserver(cfg.pair_observe, self.scene.num_points)
         self._trust = cfg.trust()
 
     # -- the NLP path (IPOPT / SQP) -----------------------------------------------------------------
@@ -329,7 +331,11 @@ class DirigidController(Controller):
         cfg = self.config
         taut = cfg.taut(self.scene, observation)
         self._trust.update(observation, count_rise=taut)
-        problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound))
+        # Corrected only while taut, as the damping and the trust region act (a slack rope's pairs
+        # slide beyond their predictions without stretching).
+        offsets = self._observer.offsets(observation["points"]) if taut else None
+        problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound),
+                                      offsets)
         solve = self._solve_gauss_newton if cfg.solver == "gauss_newton" else self._solve_nlp
         cons, candidates, iters, solver_evals, status = solve(problem, full, observation)
         # Candidates: the solver's answer, the warm start and no motion; send the feasible one with
@@ -345,6 +351,7 @@ class DirigidController(Controller):
         dq = self._damper(candidates[best], cons, taut)
         objective = float(values[best]) if dq is candidates[best] else problem.objective(dq)
         self._previous = dq
+        self._observer.record(full.stretch, observation["points"], dq)
         self.last_info = ControllerInfo(
             solve_time_s=time.perf_counter() - t0, objective=objective,
             model_evals=problem.evals + solver_evals,

@@ -15,6 +15,7 @@ import numpy as np
 from controllers.base import Controller, ControllerInfo
 from controllers.constraints import build_constraints
 from controllers.models import DirectionalRigidity
+from controllers.pair_observer import PairObserver
 from controllers.problem import Problem
 from controllers.projection import feasible_set, project
 from controllers.registry import register
@@ -45,6 +46,14 @@ class DirigidParams:
         path_stretch: the stretch the path rows compare with their ``gamma_t``, ``"path"`` (the
             path's own, default) or ``"object"`` (the object's gamma; see
             :mod:`controllers.stretching_rows`).
+        pair_observe: beyond the paper (:mod:`controllers.pair_observer`): while the object is taut,
+            each pair row's right-hand side gains this fraction of how much its pair lengthened
+            beyond the row's prediction on the last step (0: off). Measured at 1 (seeds 0-9): the
+            pole's max gamma 1.177-1.186 -> 1.161-1.173 and mean final error 18.27 -> 18.05 (cone-only
+            17.26); the robustness runs that had sat above gamma_s + 0.02 for 13-37 steps
+            (``kappa=0.375``, ``path_margin=0.03``, ``pair_margin=0.01125`` on their failing seeds)
+            spent no step there; zig path 0.043 -> 0.042 m, rope wrapping 13.26 -> 13.23, two
+            cylinders 14.44 -> 17.07 (cone-only 16.45).
         reversal_shrink: beyond the paper (:mod:`controllers.reversal`): while the object is taut
             (gamma over ``gamma_s - path_margin``) the step shrinks by this factor each time the
             command turns back at full step, and grows back by its inverse otherwise (1: off).
@@ -76,6 +85,7 @@ class DirigidParams:
     anchor_distance: float = StretchRowParams.anchor_distance
     pair_follow: float = StretchRowParams.pair_follow
     path_stretch: str = StretchRowParams.path_stretch
+    pair_observe: float = 1.0
     reversal_shrink: float = 0.5
     trust_shrink: float = 0.5
     trust_levels: int = 6
@@ -86,7 +96,7 @@ class DirigidParams:
         if not 0.0 <= self.s_s < 1.0:
             raise ValueError(f"s_s is the cosine of the cone's half-angle: 0 <= s_s < 1, got {self.s_s}")
         for name in ("k_g", "k_D", "k_r", "l_c", "kappa", "path_margin", "path_cap", "pair_margin", "pair_cap",
-                     "anchor_distance", "pair_follow", "trust_tolerance"):
+                     "anchor_distance", "pair_follow", "pair_observe", "trust_tolerance"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -103,12 +113,14 @@ class DirigidParams:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
 
-    def formulate(self, scene, observation: dict, model: DirectionalRigidity, step: StepBound | None = None):
+    def formulate(self, scene, observation: dict, model: DirectionalRigidity, step: StepBound | None = None,
+                  pair_offsets: dict | None = None):
         """``(problem, constraints)`` at ``observation``: the objective of Eq. 1 and the full feasible
         set (at ``step``, default the scene's step bound), sharing one obstacle query."""
         problem = Problem(scene, observation, model)
         full = build_constraints(scene, observation, self.l_c, self.s_s, step=step,
-                                 stretching=self.stretch_params(), distances=problem.distances)
+                                 stretching=self.stretch_params(), distances=problem.distances,
+                                 pair_offsets=pair_offsets)
         return problem, full
 
     def taut(self, scene, observation: dict) -> bool:
@@ -202,6 +214,7 @@ class DirigidPGDController(Controller):
         self._previous = np.zeros(scene.action_size)
         self._failures = 0
         self._damper = ReversalDamper(cfg.reversal_shrink)
+        self._observer = PairObserver(cfg.pair_observe, scene.num_points)
         self._trust = cfg.trust()
 
     def act(self, observation: dict) -> np.ndarray:
@@ -209,7 +222,11 @@ class DirigidPGDController(Controller):
         cfg = self.config
         taut = cfg.taut(self.scene, observation)
         self._trust.update(observation, count_rise=taut)
-        problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound))
+        # Corrected only while taut, as the damping and the trust region act (a slack rope's pairs
+        # slide beyond their predictions without stretching).
+        offsets = self._observer.offsets(observation["points"]) if taut else None
+        problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound),
+                                      offsets)
         cons, warm, status = feasible_set(self._previous, full)
         # Start from the better of the previous command (warm start) and no motion, made feasible.
         starts = [warm] if cons.feasible(warm) else []
@@ -232,6 +249,7 @@ class DirigidPGDController(Controller):
         if self._damper.scale < 1.0:
             fx = problem.objective(dq)
         self._previous = dq
+        self._observer.record(full.stretch, observation["points"], dq)
         self.last_info = ControllerInfo(
             solve_time_s=time.perf_counter() - t0, objective=fx, model_evals=problem.evals, iterations=iters,
             status=status, active_constraints=cons.active(dq), failures=self._failures,

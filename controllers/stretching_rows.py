@@ -63,6 +63,10 @@ from controllers.motion import vector_norms
 from controllers.rest_paths import grasp_pairs
 
 STRETCHING_MODES = ("rows", "cone")
+# A pair row corrected by its last prediction error (controllers.pair_observer) asks for at most this
+# fraction of the step bound along the row: half a step, so that the correction cannot alone make the
+# set empty.
+OBSERVE_CAP = 0.5
 PATH_STRETCH_MODES = ("path", "object")
 
 
@@ -145,12 +149,14 @@ class StretchRowParams:
 
 @dataclasses.dataclass(frozen=True)
 class StretchRows:
-    """The rows ``a . dq >= b`` and what they are: ``kind`` per row ("path" or "pair") and the
-    rhs each row asked for (``rhs``; positive: the row demands shortening)."""
+    """The rows ``a . dq >= b`` and what they are: ``kind`` per row ("path" or "pair"), the rhs each
+    row asked for (``rhs``; positive: the row demands shortening) and ``pairs`` (R, 2) int, each
+    pair row's points ``i < j`` (``-1, -1`` for a path row; None when not recorded)."""
 
     rows: np.ndarray
     rhs: np.ndarray
     kind: tuple[str, ...]
+    pairs: np.ndarray | None = None
 
     @classmethod
     def empty(cls, num_grippers: int) -> StretchRows:
@@ -346,11 +352,13 @@ def _most_strained(strain: np.ndarray, count: int) -> np.ndarray:
 
 
 def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
-              d_max: float, params: StretchRowParams) -> StretchRows:
+              d_max: float, params: StretchRowParams, offsets: dict | None = None) -> StretchRows:
     """Pair rows on the model-predicted change of the most strained pair lengths (module docstring).
 
     ``obstacle_distance``: (P,) signed distance of every point to the nearest (inflated) obstacle
-    [m], or None without obstacles.
+    [m], or None without obstacles. ``offsets``: ``{i P + j: correction [m]}``
+    (:meth:`controllers.pair_observer.PairObserver.offsets`), added to those pairs' right-hand
+    sides, up to ``OBSERVE_CAP * d_max * sum_g |a_g|``.
 
     With ``D_i`` the linearised model's motion of point ``i`` (:func:`linear_motion`, the anchors
     those nearer than ``anchor_distance`` to an obstacle and not grasped), ``e`` the unit vector from
@@ -375,8 +383,14 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
         static["any_held"], static["held_theta"], top["rho_near"], top["spanned"], params.k_D, params.pair_follow,
         params.kappa,
         scene.gamma_s - params.pair_margin, params.pair_cap * d_max)
+    if offsets:
+        n = scene.num_points
+        for r, (i, j) in enumerate(pairs):
+            off = offsets.get(int(i) * n + int(j))
+            if off:
+                rhs[r] = max(rhs[r], min(rhs[r] + off, OBSERVE_CAP * d_max * block[r]))
     # A pair the grippers cannot change (both ends held by one gripper, or both anchored) gets no row.
     keep = block > 1e-9
     if not keep.all():
-        rows, rhs = rows[keep], rhs[keep]
-    return StretchRows(rows, rhs, ("pair",) * len(rhs))
+        rows, rhs, pairs = rows[keep], rhs[keep], pairs[keep]
+    return StretchRows(rows, rhs, ("pair",) * len(rhs), pairs)

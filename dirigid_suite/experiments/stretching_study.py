@@ -44,6 +44,7 @@ CONTROLLERS = ((BENCHMARK, ()), (DIRIGID, ()), (CONE_ONLY, PAPER_OPTIONS))  # (l
 # The stretching rows', the reversal damping's and the trust region's gains and margins moved 25%
 # either way (robustness); the integer ones rounded to the nearest whole number.
 ROBUST_PARAMS = ("kappa", "path_margin", "path_cap", "pair_margin", "pair_cap", "anchor_distance", "pair_follow",
+                 "pair_observe",
                  "reversal_shrink", "trust_shrink", "trust_levels", "trust_patience", "trust_tolerance")
 
 

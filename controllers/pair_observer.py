@@ -1,0 +1,69 @@
+"""Each pair row corrected by its own last prediction error (beyond the paper).
+
+A pair row (:func:`controllers.stretching_rows.pair_rows`) bounds the model-predicted change of a
+pair's length, ``dl = -a . dq``. Measured on ``cloth.passing_single_pole``, that prediction is most
+wrong where it matters: above gamma 1.17 the edge next to a grasp was predicted to shorten by 0.8 mm
+per step while it lengthened by 0.02 mm (its length is set by the cloth's tension), so with every
+row met gamma sat at 1.19-1.21 for 13-37 steps of a run (7 of the 96 robustness lines failed).
+
+So, as offset-free tracking does with a disturbance it cannot model, the controller remembers each
+pair row's prediction for the command it sent, and on the next step adds what the pair actually
+lengthened beyond that prediction (``observed dl - predicted dl``, when positive, times ``gain``) to
+the row's right-hand side: the row then asks for that much more shortening, up to ``OBSERVE_CAP``
+(:data:`controllers.stretching_rows.OBSERVE_CAP`) of the step bound along the row. A pair that
+followed its prediction, or shortened more, gets no correction; a pair not among the last step's
+rows starts without one. ``dirigid`` corrects only while the object is taut (gamma over
+``gamma_s - path_margin``, as the reversal damping and the trust region act): measured with the
+correction always on (seeds 0-9), the zig path's slack rope, whose pairs slide beyond their
+predictions on the table without stretching, went from 0.043 to 0.080 m (cone-only 0.052), with
+its rows relaxed on 741 of 5500 steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.motion import vector_norms
+
+
+class PairObserver:
+    """Per episode: the last step's pair rows, their lengths and the command sent.
+
+    Args:
+        gain: the fraction of the last prediction error added to a row (0: off).
+        num_points: P, the object's points (a pair ``i < j`` is keyed ``i P + j``).
+    """
+
+    def __init__(self, gain: float, num_points: int):
+        self.gain, self.num_points = float(gain), int(num_points)
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def offsets(self, points: np.ndarray) -> dict[int, float] | None:
+        """``{i P + j: correction [m]}`` for the pairs of the last step's rows that lengthened more
+        than predicted, at the new ``points`` (P, 3) [m]; None when there is nothing to correct."""
+        if self._last is None:
+            return None
+        pairs, rows, before, dq = self._last
+        p = np.asarray(points, float)
+        after = vector_norms(p[pairs[:, 1]] - p[pairs[:, 0]], axis=1)
+        error = (after - before) + rows @ dq  # observed dl - predicted dl, the prediction being -a . dq
+        n = self.num_points
+        return {int(i) * n + int(j): self.gain * float(e)
+                for (i, j), e in zip(pairs.tolist(), error.tolist(), strict=True) if e > 0.0}
+
+    def record(self, stretch, points: np.ndarray, dq: np.ndarray) -> None:
+        """Remember the pair rows of ``stretch`` (a :class:`~controllers.stretching_rows.StretchRows`
+        or None), the pairs' lengths at ``points`` (P, 3) [m] and the command sent ``dq`` (6G,)."""
+        self._last = None
+        if self.gain <= 0.0 or stretch is None or stretch.pairs is None:
+            return
+        mask = np.array([k == "pair" for k in stretch.kind], bool)
+        if not mask.any():
+            return
+        pairs = stretch.pairs[mask]
+        p = np.asarray(points, float)
+        before = vector_norms(p[pairs[:, 1]] - p[pairs[:, 0]], axis=1)
+        self._last = (pairs, stretch.rows[mask].copy(), before, np.asarray(dq, float).copy())
