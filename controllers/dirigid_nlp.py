@@ -333,7 +333,7 @@ class DirigidController(Controller):
         self._trust.update(observation, count_rise=taut)
         # Corrected only while taut, as the damping and the trust region act (a slack rope's pairs
         # slide beyond their predictions without stretching).
-        offsets = self._observer.offsets(observation["points"]) if taut else None
+        offsets = self._observer.offsets(observation) if taut else None
         problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound),
                                       offsets)
         solve = self._solve_gauss_newton if cfg.solver == "gauss_newton" else self._solve_nlp
@@ -351,7 +351,7 @@ class DirigidController(Controller):
         dq = self._damper(candidates[best], cons, taut)
         objective = float(values[best]) if dq is candidates[best] else problem.objective(dq)
         self._previous = dq
-        self._observer.record(full.stretch, observation["points"], dq)
+        self._observer.record(full.stretch, observation, dq)
         self.last_info = ControllerInfo(
             solve_time_s=time.perf_counter() - t0, objective=objective,
             model_evals=problem.evals + solver_evals,

@@ -224,7 +224,7 @@ class DirigidPGDController(Controller):
         self._trust.update(observation, count_rise=taut)
         # Corrected only while taut, as the damping and the trust region act (a slack rope's pairs
         # slide beyond their predictions without stretching).
-        offsets = self._observer.offsets(observation["points"]) if taut else None
+        offsets = self._observer.offsets(observation) if taut else None
         problem, full = cfg.formulate(self.scene, observation, self.model, self._trust.bound(self.scene.step_bound),
                                       offsets)
         cons, warm, status = feasible_set(self._previous, full)
@@ -249,7 +249,7 @@ class DirigidPGDController(Controller):
         if self._damper.scale < 1.0:
             fx = problem.objective(dq)
         self._previous = dq
-        self._observer.record(full.stretch, observation["points"], dq)
+        self._observer.record(full.stretch, observation, dq)
         self.last_info = ControllerInfo(
             solve_time_s=time.perf_counter() - t0, objective=fx, model_evals=problem.evals, iterations=iters,
             status=status, active_constraints=cons.active(dq), failures=self._failures,

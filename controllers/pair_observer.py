@@ -17,6 +17,13 @@ rows starts without one. ``dirigid`` corrects only while the object is taut (gam
 correction always on (seeds 0-9), the zig path's slack rope, whose pairs slide beyond their
 predictions on the table without stretching, went from 0.043 to 0.080 m (cone-only 0.052), with
 its rows relaxed on 741 of 5500 steps.
+
+The prediction compared is the one for the grippers' motion that happened, read from the two
+observations' gripper poses: an arm's grippers follow a command only as well as its inverse
+kinematics does, and a caller may send something other than the controller's command (a recorded
+rollout replayed state by state, as ``tools/bench_controllers.py`` does). Where the grippers moved
+by the command sent, to rounding (1e-9 m or rad), the command itself is used, so a floating-gripper
+closed loop does not pick up the pose's round-off.
 """
 
 from __future__ import annotations
@@ -24,6 +31,9 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.motion import vector_norms
+from dirigid_suite.transforms import world_rotation_between
+
+EXECUTED_TOL = 1e-9  # [m, rad]: grippers within this of the command sent moved by it
 
 
 class PairObserver:
@@ -39,24 +49,29 @@ class PairObserver:
         self.reset()
 
     def reset(self) -> None:
-        self._last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last: tuple | None = None
 
-    def offsets(self, points: np.ndarray) -> dict[int, float] | None:
+    def offsets(self, observation: dict) -> dict[int, float] | None:
         """``{i P + j: correction [m]}`` for the pairs of the last step's rows that lengthened more
-        than predicted, at the new ``points`` (P, 3) [m]; None when there is nothing to correct."""
+        than predicted, at the new ``observation`` (its ``points`` (P, 3) [m] and gripper poses);
+        None when there is nothing to correct."""
         if self._last is None:
             return None
-        pairs, rows, before, dq = self._last
-        p = np.asarray(points, float)
+        pairs, rows, before, dq, pos, quat = self._last
+        p = np.asarray(observation["points"], float)
         after = vector_norms(p[pairs[:, 1]] - p[pairs[:, 0]], axis=1)
+        moved = _gripper_motion(pos, quat, observation)
+        if np.abs(moved - dq).max(initial=0.0) > EXECUTED_TOL:
+            dq = moved
         error = (after - before) + rows @ dq  # observed dl - predicted dl, the prediction being -a . dq
         n = self.num_points
         return {int(i) * n + int(j): self.gain * float(e)
                 for (i, j), e in zip(pairs.tolist(), error.tolist(), strict=True) if e > 0.0}
 
-    def record(self, stretch, points: np.ndarray, dq: np.ndarray) -> None:
+    def record(self, stretch, observation: dict, dq: np.ndarray) -> None:
         """Remember the pair rows of ``stretch`` (a :class:`~controllers.stretching_rows.StretchRows`
-        or None), the pairs' lengths at ``points`` (P, 3) [m] and the command sent ``dq`` (6G,)."""
+        or None), the pairs' lengths and the gripper poses at ``observation`` and the command sent
+        ``dq`` (6G,)."""
         self._last = None
         if self.gain <= 0.0 or stretch is None or stretch.pairs is None:
             return
@@ -64,6 +79,15 @@ class PairObserver:
         if not mask.any():
             return
         pairs = stretch.pairs[mask]
-        p = np.asarray(points, float)
+        p = np.asarray(observation["points"], float)
         before = vector_norms(p[pairs[:, 1]] - p[pairs[:, 0]], axis=1)
-        self._last = (pairs, stretch.rows[mask].copy(), before, np.asarray(dq, float).copy())
+        self._last = (pairs, stretch.rows[mask].copy(), before, np.asarray(dq, float).copy(),
+                      np.array(observation["gripper_pos"], float), np.array(observation["gripper_quat"], float))
+
+
+def _gripper_motion(pos: np.ndarray, quat: np.ndarray, observation: dict) -> np.ndarray:
+    """(6G,) the grippers' motion from poses ``pos`` (G, 3) [m], ``quat`` (G, 4) wxyz to those of
+    ``observation``: per gripper the origin's displacement [m] and the world-frame rotation [rad]."""
+    dx = np.asarray(observation["gripper_pos"], float) - pos
+    dth = world_rotation_between(quat, observation["gripper_quat"])
+    return np.hstack([dx, dth]).ravel()

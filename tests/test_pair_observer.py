@@ -14,6 +14,8 @@ from controllers.constraints import build_constraints
 from controllers.motion import vector_norms
 from controllers.pair_observer import PairObserver
 from controllers.stretching_rows import OBSERVE_CAP, StretchRowParams, StretchRows, pair_rows
+from dirigid_suite.grippers import apply_rotation
+from dirigid_suite.transforms import world_rotation_between
 
 PARAMS = StretchRowParams()
 
@@ -23,33 +25,59 @@ def _rows(scene, obs, offsets=None):
     return cons.stretch
 
 
-def test_offsets_are_the_observed_minus_the_predicted_lengthening():
+def _expected(scene, stretch, obs0, obs1, motion, gain):
+    mask = [k == "pair" for k in stretch.kind]
+    p0, p1 = np.asarray(obs0["points"]), np.asarray(obs1["points"])
+    n, out = scene.num_points, {}
+    for (i, j), a in zip(stretch.pairs[mask], stretch.rows[mask], strict=True):
+        observed = np.linalg.norm(p1[j] - p1[i]) - np.linalg.norm(p0[j] - p0[i])
+        error = observed - (-a @ motion)
+        if error > 0:
+            out[int(i) * n + int(j)] = gain * error
+    return out
+
+
+def _assert_offsets(got, expected):
+    assert got.keys() == expected.keys() and len(got)
+    for k, v in expected.items():
+        assert got[k] == pytest.approx(v, rel=1e-12, abs=1e-18)
+
+
+def test_offsets_are_the_observed_minus_the_predicted_lengthening_for_the_motion_that_happened():
     scene, observations = rollout_states("cloth", "passing_single_pole")
     rng = np.random.default_rng(0)
     obs0, obs1 = observations[2], observations[3]
     stretch = _rows(scene, obs0)
-    pairs = stretch.pairs[[k == "pair" for k in stretch.kind]]
-    assert (stretch.pairs[[k == "path" for k in stretch.kind]] == -1).all() and len(pairs)
+    assert (stretch.pairs[[k == "path" for k in stretch.kind]] == -1).all()
+    # The rollout's grippers moved by the benchmark's command, not by this one: the prediction
+    # compared is the one for the motion read from the two observations' poses.
     dq = rng.normal(size=6 * scene.num_grippers) * 1e-3
     observer = PairObserver(0.5, scene.num_points)
-    observer.record(stretch, obs0["points"], dq)
-    got = observer.offsets(obs1["points"])
-    p0, p1 = np.asarray(obs0["points"]), np.asarray(obs1["points"])
-    rows = stretch.rows[[k == "pair" for k in stretch.kind]]
-    n = scene.num_points
-    expected = {}
-    for (i, j), a in zip(pairs, rows, strict=True):
-        observed = np.linalg.norm(p1[j] - p1[i]) - np.linalg.norm(p0[j] - p0[i])
-        error = observed - (-a @ dq)
-        if error > 0:
-            expected[int(i) * n + int(j)] = 0.5 * error
-    assert got.keys() == expected.keys() and len(got)
-    for k, v in expected.items():
-        assert got[k] == pytest.approx(v, rel=1e-12, abs=1e-18)
+    observer.record(stretch, obs0, dq)
+    moved = np.hstack([obs1["gripper_pos"] - obs0["gripper_pos"],
+                       world_rotation_between(obs0["gripper_quat"], obs1["gripper_quat"])]).ravel()
+    assert np.abs(moved).max() > 1e-4  # the benchmark did move
+    _assert_offsets(observer.offsets(obs1), _expected(scene, stretch, obs0, obs1, moved, 0.5))
+    # Grippers that moved by the command sent (to rounding): the command itself is compared.
+    executed = dict(obs1, gripper_pos=obs0["gripper_pos"] + moved.reshape(-1, 6)[:, :3])
+    observer.record(stretch, obs0, moved + 1e-12)
+    _assert_offsets(observer.offsets(executed), _expected(scene, stretch, obs0, obs1, moved + 1e-12, 0.5))
     # Off: nothing is remembered, nothing corrected.
     off = PairObserver(0.0, scene.num_points)
-    off.record(stretch, obs0["points"], dq)
-    assert off.offsets(obs1["points"]) is None
+    off.record(stretch, obs0, dq)
+    assert off.offsets(obs1) is None
+
+
+def test_the_world_rotation_between_two_orientations_is_the_one_the_grippers_apply():
+    rng = np.random.default_rng(3)
+    for angle in (1e-9, 1e-4, 0.3, 3.0):  # [rad], below pi
+        quat = rng.normal(size=(4, 4))
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        rotvec = rng.normal(size=(4, 3))
+        rotvec *= angle / np.linalg.norm(rotvec, axis=1, keepdims=True)
+        turned = np.array([apply_rotation(q, w) for q, w in zip(quat, rotvec, strict=True)])
+        np.testing.assert_allclose(world_rotation_between(quat, turned), rotvec, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(world_rotation_between(quat, -turned), rotvec, rtol=1e-9, atol=1e-15)
 
 
 def test_a_correction_only_tightens_its_row_and_is_capped_at_half_a_step():
