@@ -8,15 +8,18 @@ import math
 import numpy as np
 import pytest
 
+import controllers
 import dirigid_suite
 from dirigid_suite.experiments import figures
+from dirigid_suite.experiments.closed_loop_timing import time_closed_loop
 from dirigid_suite.experiments.io import write_json
 from dirigid_suite.experiments.paper_common import CONTROL_TASKS, PAPER_QUICK_STEPS
 from dirigid_suite.experiments.paper_numbers import TABLE_I_NOTE
 from dirigid_suite.experiments.stretching import AUTHORS_D_MAX, STRETCH_VARIANTS, stretching
 from dirigid_suite.experiments.task_performance import CAMERAS, render_scatter, task_performance
-from dirigid_suite.experiments.timing import BENCH_CONTROLLERS, bench_controllers
+from dirigid_suite.experiments.timing import BENCH_CONTROLLERS, QUICK_CLOSED_LOOP_STEPS, bench_controllers
 from dirigid_suite.json_values import jsonable
+from dirigid_suite.rollout import run_episode
 
 
 def _numbers(x):
@@ -101,7 +104,47 @@ def test_bench_controllers_quick(out):
             assert 0 < row["mean_ms"] <= row["max_ms"] and row["p95_ms"] <= row["max_ms"]
             assert row["mean_model_evals"] >= 1
         assert task["ratio_mean_dirigid_over_benchmark"] > 0
+        assert set(task["closed_loop"]) == set(BENCH_CONTROLLERS)
+        assert all(row["calls"] == QUICK_CLOSED_LOOP_STEPS for row in task["closed_loop"].values())
     _check_png(out / "bench_controllers.png")
+
+
+def _steps(env, controller, steps):
+    out = []
+    run_episode(env, controller, steps=steps, observers=(lambda *step: out.append(step),))
+    return out
+
+
+def test_a_closed_loop_run_side_by_side_is_each_controller_s_own_episode():
+    """Stepping the controllers' environments in turn changes none of their episodes: each timed
+    episode sees the observations of the controller's episode run alone (the first pass, untimed,
+    replays the same)."""
+    seen = {}
+
+    def make(label):
+        controller = controllers.make(label)
+        calls = seen.setdefault(label, [])
+        original = controller.act
+
+        def act(obs):
+            calls.append(np.array(obs["points"], copy=True))
+            return original(obs)
+
+        controller.act = act
+        return controller
+
+    labels, steps = ("benchmark", "zero"), 4
+    summary = time_closed_loop("rope", "matching_zig_path", labels, make, steps, 1,
+                               lambda samples, failures: len(samples["wall_ms"]))
+    assert summary == {label: steps for label in labels}
+    for label in labels:
+        env = dirigid_suite.load("rope", "matching_zig_path", task_kwargs={"random": 1})
+        alone = [before["points"] for before, *_ in _steps(env, controllers.make(label), steps)]
+        assert len(seen[label]) == 2 * steps
+        for t, (first, timed, own) in enumerate(zip(seen[label][:steps], seen[label][steps:], alone, strict=True)):
+            assert np.array_equal(first, own), (label, t, np.abs(first - own).max())
+            assert np.array_equal(timed, own), (label, t, np.abs(timed - own).max())
+    assert not np.array_equal(seen["benchmark"][-1], seen["zero"][-1])  # two different episodes
 
 
 def test_the_scatter_fallback_draws_on_an_agg_canvas():

@@ -7,7 +7,7 @@ call, next to the paper's values (34-236 ms per call for its method on a desktop
 :mod:`dirigid_suite.experiments.timing`.
 
     python tools/bench_controllers.py --out results/bench_controllers [--states N] [--seed S] [--quick]
-        [--tasks rope.wrapping_cylinder,cloth.passing_single_pole] [--quiet]
+        [--tasks rope.wrapping_cylinder,cloth.passing_single_pole] [--closed-loop-steps N] [--quiet]
 
 Writes ``bench_controllers.json`` and ``bench_controllers.png``.
 """
@@ -35,9 +35,12 @@ def main(argv=None) -> int:
     parser.add_argument("--states", type=positive_int, default=None, help=f"states per task (default {BENCH_STATES})")
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_BENCH_STATES} states per task")
     parser.add_argument("--tasks", default=None, help="comma-separated domain.task names (default: all four)")
+    parser.add_argument("--closed-loop-steps", type=positive_int, default=None,
+                        help="steps of each controller's own episode (default: the task's episode)")
     args = parser.parse_args(argv)
     tasks = tuple(args.tasks.split(",")) if args.tasks else None
-    return run_tool(args, lambda: bench_controllers(args.out, args.quick, args.seed, args.states, tasks), bench_table,
+    return run_tool(args, lambda: bench_controllers(args.out, args.quick, args.seed, args.states, tasks,
+                                                    args.closed_loop_steps), bench_table,
                     f"{os.path.join(args.out, 'bench_controllers.json')} and bench_controllers.png")
 
 

@@ -2,7 +2,8 @@
 
 :func:`bench_controllers` times ``benchmark``, ``dirigid`` (with its variants) and ``dirigid_pgd`` on
 the same recorded states of the four control tasks, interleaved call by call, beside the paper's
-numbers (:mod:`dirigid_suite.experiments.paper_numbers`); :func:`bench_table` prints its result.
+numbers (:mod:`dirigid_suite.experiments.paper_numbers`), and again each in its own closed loop
+(:mod:`dirigid_suite.experiments.closed_loop_timing`); :func:`bench_table` prints its result.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import controllers
 import dirigid_suite
 from controllers.dirigid_pgd import PAPER_OPTIONS
 from dirigid_suite.experiments import figures, progress
+from dirigid_suite.experiments.closed_loop_timing import time_closed_loop
 from dirigid_suite.experiments.io import machine_state, write_json
 from dirigid_suite.experiments.paper_common import CONTROL_TASKS, format_table, status_counts
 from dirigid_suite.experiments.paper_numbers import MACHINE, MODEL_EVALS, TABLE_I_S
@@ -32,6 +34,7 @@ BENCH_SPECS = {
 BENCH_CONTROLLERS = tuple(BENCH_SPECS)
 BENCH_STATES = 100
 QUICK_BENCH_STATES = 5
+QUICK_CLOSED_LOOP_STEPS = 5  # --quick; otherwise each task's full episode
 
 
 def record_states(domain: str, task: str, n: int, seed: int) -> tuple:
@@ -131,24 +134,30 @@ def plot_bench(tasks: dict, path: pathlib.Path) -> None:
 
 
 def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int | None = None,
-                      tasks: tuple[str, ...] | None = None) -> dict:
+                      tasks: tuple[str, ...] | None = None, closed_loop_steps: int | None = None) -> dict:
     """Table I: time per call of the controllers of :data:`BENCH_CONTROLLERS` on the same recorded
-    states of the control tasks (``tasks``: ``"domain.task"`` names, default all four); writes
-    ``bench_controllers.json`` and ``bench_controllers.png``."""
+    states of the control tasks (``tasks``: ``"domain.task"`` names, default all four), and in their
+    own closed loops of ``closed_loop_steps`` steps (default: the task's episode;
+    :data:`QUICK_CLOSED_LOOP_STEPS` with ``quick``); writes ``bench_controllers.json`` and
+    ``bench_controllers.png``."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n = states if states is not None else (QUICK_BENCH_STATES if quick else BENCH_STATES)
+    if closed_loop_steps is None and quick:
+        closed_loop_steps = QUICK_CLOSED_LOOP_STEPS
     selected = [(d, t) for d, t in CONTROL_TASKS if tasks is None or f"{d}.{t}" in tasks]
     if tasks is not None and len(selected) != len(tasks):
         known = ", ".join(f"{d}.{t}" for d, t in CONTROL_TASKS)
         raise ValueError(f"unknown control task in {tasks!r}; known: {known}")
-    tasks = {f"{d}.{t}": bench_task(d, t, n, seed)
+    tasks = {f"{d}.{t}": bench_task(d, t, n, seed, closed_loop_steps)
              for d, t in progress.each(selected, "controller time (Table I)", "task", label=".".join)}
     data = {
         "experiment": "controller time per call (paper Table I)", "seed": seed, "quick": quick,
         "method": "one benchmark rollout per task recorded; every controller run once over the states "
                   "untimed (every solver size built), reset, then called on every recorded state, in order, "
-                  "the controllers' order rotated state by state; wall time of the call",
+                  "the controllers' order rotated state by state; wall time of the call. closed_loop: each "
+                  "controller in its own episode from the same seed, the environments stepped in turn (order "
+                  "rotated step by step), each episode run twice and the second timed",
         "machine": machine_state(),
         "paper_machine": f"desktop {MACHINE} (paper Section V-E)",
         "tasks": tasks,
@@ -158,15 +167,19 @@ def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int |
     return data
 
 
-def bench_task(domain: str, task: str, n: int, seed: int) -> dict:
-    """One task's record: every controller timed on ``n`` recorded states, beside the paper."""
+def bench_task(domain: str, task: str, n: int, seed: int, closed_loop_steps: int | None = None) -> dict:
+    """One task's record: every controller timed on ``n`` recorded states, beside the paper, and in
+    its own closed loop of ``closed_loop_steps`` steps (None: the task's episode)."""
     name = f"{domain}.{task}"
     scene, recorded = record_states(domain, task, n, seed)
     progress.note(f"{name}: timing {', '.join(BENCH_CONTROLLERS)} on the {n} states")
     per = time_controllers(scene, recorded)
     bm = per["benchmark"]
+    closed = time_closed_loop(domain, task, BENCH_CONTROLLERS, make_bench_controller, closed_loop_steps, seed,
+                              _summary)
     return {
-        "states": n, "d_max": scene.d_max, "controllers": per,
+        "states": n, "d_max": scene.d_max, "controllers": per, "closed_loop": closed,
+        "ratio_closed_loop_dirigid_over_cone": closed["dirigid"]["mean_ms"] / closed["dirigid_cone"]["mean_ms"],
         **{f"ratio_mean_{c}_over_benchmark": per[c]["mean_ms"] / bm["mean_ms"] for c in per if c != "benchmark"},
         "ratio_p95_dirigid_over_benchmark": per["dirigid"]["p95_ms"] / bm["p95_ms"],
         "paper_ms": {key: 1e3 * TABLE_I_S[key][name] for key in ("benchmark", "new_method")},
@@ -176,17 +189,22 @@ def bench_task(domain: str, task: str, n: int, seed: int) -> dict:
 
 
 def bench_table(data: dict) -> str:
-    """One row per task and controller: mean, median and p95 time per call, p95 over mean, the ratio
-    of the mean to the benchmark's in the same run, iterations and model evaluations per call."""
+    """One row per task and controller: mean, median and p95 time per call on the replayed states,
+    p95 over mean, the ratio of the mean to the benchmark's in the same run, iterations and model
+    evaluations per call; then the mean in the controller's own closed loop, over the benchmark's
+    and over the cone-only controller's there."""
     rows = [("task", "controller", "mean ms", "median ms", "p95 ms", "p95/mean", "ratio/bm", "iters",
-             "model evals", "fail", "paper ms", "paper evals")]
+             "model evals", "fail", "own-loop ms", "own/bm", "own/cone", "paper ms", "paper evals")]
     for name, task in data["tasks"].items():
         bm = task["controllers"]["benchmark"]["mean_ms"]
+        own = task.get("closed_loop", {})
         for c, r in task["controllers"].items():
             paper = task["paper_ms"]["benchmark" if c == "benchmark" else "new_method"]
+            loop = ((f"{own[c]['mean_ms']:.2f}", f"{own[c]['mean_ms'] / own['benchmark']['mean_ms']:.2f}",
+                     f"{own[c]['mean_ms'] / own['dirigid_cone']['mean_ms']:.2f}") if c in own else ("-",) * 3)
             rows.append((name, c, f"{r['mean_ms']:.2f}", f"{r['median_ms']:.2f}", f"{r['p95_ms']:.2f}",
                          f"{r['p95_ms'] / r['mean_ms']:.1f}", f"{r['mean_ms'] / bm:.2f}",
                          f"{r['mean_iterations']:.1f}", f"{r['mean_model_evals']:.1f}", str(r["failures"]),
-                         f"{paper:.1f}",
+                         *loop, f"{paper:.1f}",
                          "-" if c == "benchmark" else f"{task['paper_mean_model_evals_new_method']:.1f}"))
     return format_table(rows)
