@@ -746,6 +746,27 @@ def test_shared_distances_must_match_the_state(rng):
         model.prepare(*args, obstacles=obstacles.inflated(0.0), distances=obstacles.distances(args[0]))
     with pytest.raises(TypeError):
         model.prepare(*args, obstacles=obstacles, distances=obstacles.signed_distance(args[0]))
+    # The one-command path checks the same, and equal numbers in other bytes (-0.0) still match.
+    dq = big_commands(rng, 1)[0]
+    with pytest.raises(ValueError, match="other points"):
+        model.predict(*args, dq, distances=obstacles.distances(args[0][::-1]))
+    points = args[0].copy()
+    points[0, 0] = 0.0
+    negated = points.copy()
+    negated[0, 0] = -0.0
+    moved = (points, *args[1:])
+    np.testing.assert_array_equal(model.predict(*moved, dq, distances=obstacles.distances(negated)),
+                                  model.prepare(*moved, obstacles=obstacles).predict(dq))
+
+
+def test_one_prediction_is_the_prepared_state_s_bit_for_bit(rng):
+    obstacles = obstacle_set()
+    args = rope_among_obstacles(rng, obstacles)
+    for model in (DirectionalRigidity(), DirectionalRigidity(k_g=7.0, k_D=3.0, k_r=11.0)):
+        for dq in big_commands(rng, 5):
+            for kwargs in ({}, {"obstacles": obstacles}, {"distances": obstacles.distances(args[0])}):
+                np.testing.assert_array_equal(model.predict(*args, dq, **kwargs),
+                                              model.prepare(*args, **kwargs).predict(dq))
 
 
 @pytest.mark.parametrize("touching", [5, 40])

@@ -79,3 +79,12 @@ def state_factors(d, d_norm, inv_rho, rigid_f, gain, theta, theta_decay, r, k_D,
                 d_unit[i, g, k] = d[i, g, k] * inv
                 lever[i, g, k] = theta_decay[i, g] * r[i, g, k]
     return beta, d_unit, alpha_gain, trans_gain, lever
+
+
+@numba.njit(cache=True, error_model="numpy")
+def predict_once(commands, d, d_norm, inv_rho, rigid_f, gain, theta, theta_decay, r, k_D, index, direction_eps):
+    """:func:`state_factors` then :func:`predict_motion` in one call, for a single prediction (the
+    same numbers; the factors stay inside the compiled code instead of becoming five arrays)."""
+    _, d_unit, alpha_gain, trans_gain, lever = state_factors(d, d_norm, inv_rho, rigid_f, gain, theta, theta_decay,
+                                                             r, k_D, direction_eps)
+    return predict_motion(commands, d_unit, alpha_gain, trans_gain, lever, index, direction_eps)

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.models.directional_kernels import predict_motion, state_factors
+from controllers.models.directional_kernels import predict_motion, predict_once, state_factors
 from controllers.models.grasp_geometry import (
     DIRECTION_EPS,
     GeometryView,
@@ -113,6 +113,21 @@ def _static_factors(k_g: float, k_r: float):
     return make
 
 
+def _factors(geometry: GraspGeometry, k_g: float, k_D: float, k_r: float):
+    """``(w_r, (beta, d_unit, alpha_gain, trans_gain, lever))`` of ``geometry``: the static factors
+    from the topology's cache and the state's from the compiled loop
+    :func:`~controllers.models.directional_kernels.state_factors`."""
+    topo = geometry.topology
+    rigid_f, gain, w_r, theta_decay = topo.cached(("directional", k_g, k_r), _static_factors(k_g, k_r))
+    return w_r, state_factors(geometry.d, geometry.d_norm, topo.inv_rho, rigid_f, gain, topo.theta, theta_decay,
+                              geometry.r, float(k_D), DIRECTION_EPS)
+
+
+def _every_point(topo) -> np.ndarray:
+    """(P,) int64 ``0..P-1``, cached on the topology (the index of a whole-object prediction)."""
+    return topo.cached(("every_point",), lambda t: np.arange(t.num_points, dtype=np.int64))
+
+
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
 class DirectionalRigidityState(GeometryView):
     """The directional-rigidity model evaluated at one state, ready for many commands.
@@ -155,11 +170,7 @@ class DirectionalRigidityState(GeometryView):
         cls, geometry: GraspGeometry, k_g: float, k_D: float, k_r: float, obstacles=None, distances=None
     ) -> DirectionalRigidityState:
         """Compute the command-independent factors of :class:`DirectionalRigidity` for ``geometry``."""
-        topo = geometry.topology
-        rigid_f, gain, w_r, theta_decay = topo.cached(("directional", k_g, k_r), _static_factors(k_g, k_r))
-        beta, d_unit, alpha_gain, trans_gain, lever = state_factors(
-            geometry.d, geometry.d_norm, topo.inv_rho, rigid_f, gain, topo.theta, theta_decay, geometry.r, float(k_D),
-            DIRECTION_EPS)
+        w_r, (beta, d_unit, alpha_gain, trans_gain, lever) = _factors(geometry, k_g, k_D, k_r)
         return construct(
             cls, geometry=geometry, k_g=k_g, beta=beta, w_r=w_r, d_unit=d_unit, alpha_gain=alpha_gain,
             obstacles=obstacles, _trans_gain=trans_gain, _lever=lever,
@@ -218,10 +229,7 @@ class DirectionalRigidityState(GeometryView):
 
     @property
     def _every_point(self) -> np.ndarray:
-        out = self._lazy.get("every_point")
-        if out is None:
-            out = self._lazy["every_point"] = np.arange(self._trans_gain.shape[0])
-        return out
+        return _every_point(self.geometry.topology)
 
     def predict(self, dq, project: bool = True) -> np.ndarray:
         """Predicted displacement ``(P, 3)`` [m] for one command ``dq`` ``(6G,)``.
@@ -304,17 +312,31 @@ class DirectionalRigidity:
         obstacles = _check_obstacles(obstacles, distances)
         geometry = GraspGeometry.compute(points, rest_geodesic, grasped, gripper_pos, gripper_rot)
         if distances is not None:
-            pts = distances.points
-            if pts.shape != geometry.points.shape or not (pts == geometry.points).all():
-                raise ValueError("distances were computed for other points than this state's")
+            _check_same_points(distances, geometry)
         return DirectionalRigidityState.build(geometry, self.k_g, self.k_D, self.k_r, obstacles, distances)
 
     def predict(
         self, points, rest_geodesic, grasped, gripper_pos, gripper_rot, dq, obstacles=None, distances=None
     ) -> np.ndarray:
-        """Predicted displacement ``(P, 3)`` [m] for one command ``dq`` ``(6G,)``; see :meth:`prepare`."""
-        state = self.prepare(points, rest_geodesic, grasped, gripper_pos, gripper_rot, obstacles, distances)
-        return state.predict(dq)
+        """Predicted displacement ``(P, 3)`` [m] for one command ``dq`` ``(6G,)``; see :meth:`prepare`.
+
+        The numbers of ``prepare(...).predict(dq)``, without building the state object (its lazy
+        maps serve many commands; one command needs only the factors)."""
+        obstacles = _check_obstacles(obstacles, distances)
+        geometry = GraspGeometry.compute(points, rest_geodesic, grasped, gripper_pos, gripper_rot)
+        if distances is not None:
+            _check_same_points(distances, geometry)
+        c = check_commands(dq, geometry.num_grippers, batch=False)
+        topo = geometry.topology
+        rigid_f, gain, _, theta_decay = topo.cached(("directional", self.k_g, self.k_r),
+                                                    _static_factors(self.k_g, self.k_r))
+        dp = predict_once(c, geometry.d, geometry.d_norm, topo.inv_rho, rigid_f, gain, topo.theta, theta_decay,
+                          geometry.r, float(self.k_D), _every_point(topo), DIRECTION_EPS)
+        if obstacles is not None:
+            if distances is None:
+                distances = obstacles.distances(geometry.points, check=False)
+            dp = _project(distances, dp)
+        return dp[0]
 
     def predict_batch(
         self, points, rest_geodesic, grasped, gripper_pos, gripper_rot, dqs, obstacles=None, distances=None
@@ -322,6 +344,14 @@ class DirectionalRigidity:
         """Predicted displacements ``(N, P, 3)`` [m] for commands ``dqs`` ``(N, 6G)``."""
         state = self.prepare(points, rest_geodesic, grasped, gripper_pos, gripper_rot, obstacles, distances)
         return state.predict_batch(dqs)
+
+
+def _check_same_points(distances: ObstacleDistances, geometry: GraspGeometry) -> None:
+    pts, own = distances.points, geometry.points
+    # Byte equality first (a tenth of the cost of an elementwise comparison at these sizes); equal
+    # numbers in other bytes (0.0 and -0.0) still pass by the comparison.
+    if pts.shape != own.shape or not (pts.tobytes() == own.tobytes() or (pts == own).all()):
+        raise ValueError("distances were computed for other points than this state's")
 
 
 def _check_obstacles(obstacles, distances):

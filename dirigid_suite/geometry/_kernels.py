@@ -574,3 +574,18 @@ def box_clearance(points, boxes):
         gz = lz - z1 if lz > z1 else (z0 - hz if z0 > hz else 0.0)
         clearance2 = min(clearance2, (gx * gx + gy * gy) + gz * gz)
     return np.sqrt(clearance2)
+
+
+@_jit
+def max_abs(values):
+    """``np.abs(values).max()`` of a non-empty C-contiguous float64 array: NaN if any entry is NaN
+    (one loop instead of two array passes, a third of the time on a rope's displacements)."""
+    flat = values.reshape(-1)
+    out = 0.0
+    for k in range(flat.size):
+        a = abs(flat[k])
+        if a > out or a != a:
+            out = a
+            if a != a:
+                return a
+    return out

@@ -34,7 +34,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from dirigid_suite.geometry._groups import KindGroup, StackedBounds, world_box
-from dirigid_suite.geometry._kernels import KIND_CODES, box_clearance, exact_distances, project_from_points
+from dirigid_suite.geometry._kernels import KIND_CODES, box_clearance, exact_distances, max_abs, project_from_points
 from dirigid_suite.geometry._obstacle import OBSTACLE_KINDS, Obstacle
 from dirigid_suite.geometry._segments import GRAZING_TOL
 
@@ -555,7 +555,11 @@ class ObstacleDistances:
         False says nothing: ask :meth:`touched`.
         """
         # |v| <= sqrt(3) max_k |v_k|; the factor rounds sqrt(3) up.
-        return dps.size == 0 or 1.7320508075688775 * float(np.abs(dps).max()) < self._clearance
+        if dps.size == 0:
+            return True
+        if dps.dtype != np.float64 or not dps.flags.c_contiguous:
+            dps = np.ascontiguousarray(dps, dtype=np.float64)
+        return 1.7320508075688775 * max_abs(dps) < self._clearance
 
     def touched(self, vlen: np.ndarray) -> np.ndarray:
         """Flat indices of the segments that may enter an obstacle or start inside one.
