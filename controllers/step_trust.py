@@ -12,8 +12,15 @@ So, as a trust-region method judges its model by the outcome of the last step, t
 (translation and rotation alike) shrinks by ``shrink`` (one level) after every step that raised the
 task error (by more than ``tolerance`` of itself) while the object is taut (``dirigid`` passes
 ``count_rise``: gamma over ``gamma_s - path_margin``), and grows back one level after ``patience``
-steps in a row that did not, up to the whole bound. Levels are powers of ``shrink`` down to ``shrink **
-levels``: a few discrete step sets, so that the conic solver set up for each is re-used. A rise of
+steps in a row that did not, up to the whole bound. At the deepest level, ``patience`` rises in a
+row give the whole bound back: the smallest step did not stop the rise, so the object drifts by
+itself and the step's length is not the cause. Measured on ``cloth.covering_two_cylinders`` (seed
+6): the bound sat at its floor from step 250 while the cloth slid off the cylinders, the grippers
+at 2% of a step and the task error rising from 30 to 57; with the bound given back it ended at 23,
+and the seeds 0-9 mean went from 19.4 to 15.9 (cone-only controller 13.8). The rope wrapping, the
+pole and the zig path never meet the case (seeds 0-9: every record the same). Levels are powers
+of ``shrink`` down to ``shrink ** levels``: a few discrete step sets, so that the conic solver set
+up for each is re-used. A rise of
 gamma is deliberately not a reason to shrink: measured on ``cloth.passing_single_pole`` (seeds 0, 1,
 4, 6) that slowed the stretching rows' shortening too, and steps above gamma_s + 0.02 went from 10%
 to 38%.
@@ -52,7 +59,8 @@ from dirigid_suite.step_bound import StepBound
 
 @dataclasses.dataclass
 class StepTrust:
-    """Per episode: the trust level (0: the whole step bound) and the last task error seen.
+    """Per episode: the trust level (0: the whole step bound), the last task error seen and the rises
+    in a row at the deepest level.
 
     Args:
         shrink: the bound's factor per level, in (0, 1]; 1 turns the trust region off.
@@ -74,9 +82,10 @@ class StepTrust:
     level: int = 0
     calm: int = 0
     last_error: float | None = None
+    floor_rises: int = 0
 
     def reset(self) -> None:
-        self.level, self.calm, self.last_error = 0, 0, None
+        self.level, self.calm, self.last_error, self.floor_rises = 0, 0, None, 0
 
     @property
     def scale(self) -> float:
@@ -93,8 +102,17 @@ class StepTrust:
         error = float(observation["task_error"])
         if self.last_error is not None:
             if count_rise and error > self.last_error * (1.0 + self.tolerance):
-                self.level, self.calm = min(self.level + 1, self.levels), 0
+                if self.level >= self.levels:
+                    # At the floor and still rising: the step's length is not the cause (the object
+                    # drifts by itself); after patience such rises, the whole bound again.
+                    self.floor_rises += 1
+                    if self.floor_rises >= self.patience:
+                        self.level, self.floor_rises = 0, 0
+                else:
+                    self.level = self.level + 1
+                self.calm = 0
             else:
+                self.floor_rises = 0
                 self.calm += 1
                 if self.calm >= self.patience:
                     self.level, self.calm = max(self.level - 1, 0), 0

@@ -24,6 +24,18 @@ def test_a_rise_shrinks_one_level_and_calm_steps_grow_it_back():
     assert _feed(trust, [12.0, 12.5]) == [0.25, 0.125]  # equal is calm; a rise resets the count
 
 
+def test_rises_at_the_floor_give_the_whole_bound_back():
+    trust = StepTrust(shrink=0.5, levels=2, patience=3)
+    assert _feed(trust, [10.0, 11.0, 12.0]) == [1.0, 0.5, 0.25]  # at the floor
+    # Still rising with the smallest step: the step's length is not the cause; after patience such
+    # rises the whole bound again, and a calm step in between starts the count anew.
+    assert _feed(trust, [13.0, 14.0, 13.5, 14.5, 15.5]) == [0.25, 0.25, 0.25, 0.25, 0.25]
+    assert _feed(trust, [16.5]) == [1.0]
+    assert trust.floor_rises == 0 and _feed(trust, [17.5]) == [0.5]  # a rise above the floor shrinks again
+    trust.reset()
+    assert trust.floor_rises == 0 and trust.level == 0
+
+
 def test_a_rise_counts_only_when_asked():
     trust = StepTrust(shrink=0.5, levels=3, patience=2)
     # dirigid asks only while the object is taut: a slack object's rises are calm steps.
