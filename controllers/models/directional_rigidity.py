@@ -113,12 +113,17 @@ def _static_factors(k_g: float, k_r: float):
     return make
 
 
+def _static(topo, k_g: float, k_r: float):
+    """``(rigid_f, k_g rho, exp(-k_r rho), theta exp(-k_r rho))`` of ``topo``, from its cache."""
+    return topo.cached(("directional", k_g, k_r), _static_factors(k_g, k_r))
+
+
 def _factors(geometry: GraspGeometry, k_g: float, k_D: float, k_r: float):
     """``(w_r, (beta, d_unit, alpha_gain, trans_gain, lever))`` of ``geometry``: the static factors
     from the topology's cache and the state's from the compiled loop
     :func:`~controllers.models.directional_kernels.state_factors`."""
     topo = geometry.topology
-    rigid_f, gain, w_r, theta_decay = topo.cached(("directional", k_g, k_r), _static_factors(k_g, k_r))
+    rigid_f, gain, w_r, theta_decay = _static(topo, k_g, k_r)
     return w_r, state_factors(geometry.d, geometry.d_norm, topo.inv_rho, rigid_f, gain, topo.theta, theta_decay,
                               geometry.r, float(k_D), DIRECTION_EPS)
 
@@ -328,8 +333,7 @@ class DirectionalRigidity:
             _check_same_points(distances, geometry)
         c = check_commands(dq, geometry.num_grippers, batch=False)
         topo = geometry.topology
-        rigid_f, gain, _, theta_decay = topo.cached(("directional", self.k_g, self.k_r),
-                                                    _static_factors(self.k_g, self.k_r))
+        rigid_f, gain, _, theta_decay = _static(topo, self.k_g, self.k_r)
         dp = predict_once(c, geometry.d, geometry.d_norm, topo.inv_rho, rigid_f, gain, topo.theta, theta_decay,
                           geometry.r, float(self.k_D), _every_point(topo), DIRECTION_EPS)
         if obstacles is not None:

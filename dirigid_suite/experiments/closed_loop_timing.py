@@ -4,11 +4,11 @@ The replayed-state timing of :mod:`dirigid_suite.experiments.timing` gives every
 observations, those of a benchmark rollout: an object the benchmark overstretches and tears. A
 controller that remembers its last steps (``dirigid``'s trust region, reversal damping and pair-row
 observer) then answers states it would not have reached, and on ``cloth.passing_single_pole`` the
-pair rows that see the benchmark's overstretch make ``dirigid`` relax them on 12 of 60 replayed
-states, against 6 of 2500 steps of its own episodes. So here each controller also runs its own
-episode, every environment one step in turn (the controllers' order rotated step by step, so that
-the machine's load falls on all of them alike), and each call is timed where the controller itself
-led the object.
+pair rows that see the benchmark's overstretch make ``dirigid`` relax them on 44 of 100 replayed
+states, against 1 of 250 steps of its own episode (``tools/bench_controllers.py``, seed 0). So
+here each controller also runs its own episode, every environment one step in turn (the
+controllers' order rotated step by step, so that the machine's load falls on all of them alike),
+and each call is timed where the controller itself led the object.
 
 Each episode runs twice from the same seed, the first untimed: a closed loop is deterministic, so the
 timed pass meets only solver sizes the first one built.
@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import time
 
-import dirigid_suite
 from dirigid_suite.experiments import progress
+from dirigid_suite.experiments.call_samples import add_call, new_samples, summarize
+from dirigid_suite.experiments.sim_speed import load_untimed
 
 
-def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, seed: int, summarize) -> dict:
+def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, seed: int,
+                     summarize=summarize) -> dict:
     """Per controller label: ``summarize`` of its calls' samples in its own episode of ``steps`` steps.
 
     Args:
@@ -30,16 +32,17 @@ def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, se
             (a torn object is still stepped, as the replayed states are).
         labels: controller labels; ``make(label)`` a new controller.
         steps: control steps per episode (None: the task's time limit).
-        summarize: ``summarize(samples, failures)`` -> the label's record, ``samples`` with lists
-            ``wall_ms``, ``solve_ms``, ``model_evals``, ``iterations``, ``status``.
+        summarize: ``summarize(samples, failures)`` -> the label's record, ``samples`` as
+            :func:`~dirigid_suite.experiments.call_samples.new_samples` holds them (default: the
+            statistics of :func:`~dirigid_suite.experiments.call_samples.summarize`).
     """
     labels = tuple(labels)
     controllers = {label: make(label) for label in labels}
-    samples = {n: {"wall_ms": [], "solve_ms": [], "model_evals": [], "iterations": [], "status": []} for n in labels}
+    samples = new_samples(labels)
     for timed in (False, True):
         # A new environment per pass and controller: a reset draws the next initial state of the
         # seed's stream, and both passes must run the same episode.
-        runs = {label: (_environment(domain, task, seed), controllers[label]) for label in labels}
+        runs = {label: (load_untimed(domain, task, seed), controllers[label]) for label in labels}
         if steps is None:
             steps = runs[labels[0]][0].task.spec.time_limit_steps
         steps_now = {label: _reset(*runs[label]) for label in labels}
@@ -55,19 +58,9 @@ def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, se
                     wall = time.perf_counter() - t0
                     steps_now[label] = env.step(action)
                     if timed:
-                        s, info = samples[label], controller.last_info
-                        s["wall_ms"].append(1e3 * wall)
-                        s["solve_ms"].append(1e3 * info.solve_time_s)
-                        s["model_evals"].append(info.model_evals)
-                        s["iterations"].append(info.iterations)
-                        s["status"].append(info.status)
+                        add_call(samples[label], wall, controller.last_info)
                 bar.update(1)
     return {label: summarize(samples[label], controllers[label].last_info.failures) for label in labels}
-
-
-def _environment(domain: str, task: str, seed: int):
-    return dirigid_suite.load(domain, task, task_kwargs={"random": seed, "terminate_on_tear": False,
-                                                          "time_limit_steps": 10**9})
 
 
 def _reset(env, controller):

@@ -17,9 +17,10 @@ import controllers
 import dirigid_suite
 from controllers.dirigid_pgd import PAPER_OPTIONS
 from dirigid_suite.experiments import figures, progress
+from dirigid_suite.experiments.call_samples import add_call, new_samples, summarize
 from dirigid_suite.experiments.closed_loop_timing import time_closed_loop
 from dirigid_suite.experiments.io import machine_state, write_json
-from dirigid_suite.experiments.paper_common import CONTROL_TASKS, format_table, status_counts
+from dirigid_suite.experiments.paper_common import CONTROL_TASKS, format_table
 from dirigid_suite.experiments.paper_numbers import MACHINE, MODEL_EVALS, TABLE_I_S
 from dirigid_suite.rollout import run_episode
 
@@ -75,37 +76,15 @@ def time_controllers(scene, states, names=BENCH_CONTROLLERS) -> dict:
             c(_copy(obs))
         c.reset(scene)
         ctrls[name] = c
-    samples = {n: {"wall_ms": [], "solve_ms": [], "model_evals": [], "iterations": [], "status": []} for n in names}
+    samples = new_samples(names)
     for t, obs in enumerate(states):
         for j in range(len(names)):
             name = names[(j + t) % len(names)]
             c, arg = ctrls[name], _copy(obs)
             t0 = time.perf_counter()
             c(arg)
-            wall = time.perf_counter() - t0
-            s, info = samples[name], c.last_info
-            s["wall_ms"].append(1e3 * wall)
-            s["solve_ms"].append(1e3 * info.solve_time_s)
-            s["model_evals"].append(info.model_evals)
-            s["iterations"].append(info.iterations)
-            s["status"].append(info.status)
-    return {name: _summary(s, ctrls[name].last_info.failures) for name, s in samples.items()}
-
-
-def _summary(s: dict, failures: int) -> dict:
-    """Statistics of one controller's samples (times in ms)."""
-    wall = np.asarray(s["wall_ms"])
-    mean = float(wall.mean())
-    return {
-        "calls": len(wall), "mean_ms": mean, "median_ms": float(np.median(wall)),
-        "p95_ms": float(np.percentile(wall, 95)), "max_ms": float(wall.max()),
-        "p95_over_mean": float(np.percentile(wall, 95)) / mean,
-        "mean_solve_time_ms": float(np.mean(s["solve_ms"])),
-        "mean_model_evals": float(np.mean(s["model_evals"])),
-        "mean_iterations": float(np.mean(s["iterations"])),
-        "failures": int(failures),
-        "status_counts": status_counts(s["status"]),
-    }
+            add_call(samples[name], time.perf_counter() - t0, c.last_info)
+    return {name: summarize(s, ctrls[name].last_info.failures) for name, s in samples.items()}
 
 
 def plot_bench(tasks: dict, path: pathlib.Path) -> None:
@@ -175,8 +154,7 @@ def bench_task(domain: str, task: str, n: int, seed: int, closed_loop_steps: int
     progress.note(f"{name}: timing {', '.join(BENCH_CONTROLLERS)} on the {n} states")
     per = time_controllers(scene, recorded)
     bm = per["benchmark"]
-    closed = time_closed_loop(domain, task, BENCH_CONTROLLERS, make_bench_controller, closed_loop_steps, seed,
-                              _summary)
+    closed = time_closed_loop(domain, task, BENCH_CONTROLLERS, make_bench_controller, closed_loop_steps, seed)
     return {
         "states": n, "d_max": scene.d_max, "controllers": per, "closed_loop": closed,
         "ratio_closed_loop_dirigid_over_cone": closed["dirigid"]["mean_ms"] / closed["dirigid_cone"]["mean_ms"],
