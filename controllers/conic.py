@@ -43,6 +43,12 @@ def _settings(tol: float = 1e-10) -> clarabel.DefaultSettings:
     # Iterative refinement stays on (the default): measured on 126 subproblems of the cloth pole
     # task, without it a solve took 27% less time, but answers broke their rows by up to 2e-8 m
     # (past the 1e-9 m tightening, so repaired by projection) and some ended InsufficientProgress.
+    # Also measured and not kept, on 142 subproblems of dirigid's replayed pole states (0.33 ms and
+    # 10.4 iterations each at these settings): equilibration off 1.20x the time (12.2 iterations,
+    # answers moved by up to 3e-2), the faer solver 1.07x, qdldl 0.99x (the same answers), at most 3
+    # refinement steps 0.97x, max_step_fraction 0.995 1.01x. A solve's cost is its size: with the
+    # stretching rows a subproblem has 48 rows and takes 10.6 iterations, against 30 and 8.4 for the
+    # paper's cones alone, twice the time per solve.
     settings.presolve_enable = False  # required for data updates (ConicQP); nothing to presolve here
     settings.input_sparse_dropzeros = False  # keep P's explicit zeros: its pattern must not change
     return settings

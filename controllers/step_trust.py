@@ -48,6 +48,22 @@ from its fifth in a row (the zig path's, seeds 0 and 1, ran three at most). The 
 0.044 m (seeds 0-9), but the one-gripper drag still ran off (seeds 0-4: 0.67-1.19 m): past its
 goal (0.027 m at step 168, seed 0) the rope slid on round the pole, and the error kept rising
 while the bound held the step at 2% of itself; the drape ended at 2.49-2.82.
+
+Where ``cloth.covering_two_cylinders`` loses its cover (mean final task error 15.85 on seeds 0-9,
+16.9 on seeds 10-29, against the cone-only controller's 13.83 and 13.84): the cloth is slack (gamma
+1.03-1.08), so no rise counts, and the grippers pull at the full step while the error rises on 20
+steps in a row (seed 0: 12.2 at step 175 -> 45 at step 195). The cover reached holds by itself:
+with the grippers stopped there to the end, seed 0 ended at 15.1 (it ends at 23.5) and seed 7,
+stopped at step 150, at 14.2 (32.1). At 2% of a step the grippers still dragged it off (seed 0:
+24 -> 45 over 160 steps). Measured and not kept, a slack object's rises counted from the n-th in a
+row (seeds 0-9, mean final error): n = 3, 21.4; n = 5, 22.1 (seeds 0-8); n = 3 with ten rises at the
+floor before the bound comes back, 20.7. With the floor at ``shrink ** 20`` (a millionth of the
+bound, the grippers held still) and no bound given back there: n = 3, 14.37 (x1.04 of the cone-only
+controller, every acceptance line of seeds 0-9 held, the zig path 0.048 -> 0.030 m); n = 4, 15.47;
+n = 5, 18.13. But n = 3 on seeds 10-29 gave 17.23 (+- 2.3), no better than the 16.9 without it: the
+seeds 0-9 gain is the closed loop's scatter, not a cure. And the unseen scenes lost (seeds 0-4, mean
+final error, without -> n = 3 / 4 / 5): the rope on a box edge 0.019 -> 0.038 / 0.062 / 0.070 m, the
+one-gripper pole drag 0.042 -> 0.073 / 0.034 / 0.062 m, the drape on a box 1.81 -> 2.21 / 2.27 / 2.11.
 """
 
 from __future__ import annotations
