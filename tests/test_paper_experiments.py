@@ -147,6 +147,39 @@ def test_a_closed_loop_run_side_by_side_is_each_controller_s_own_episode():
     assert not np.array_equal(seen["benchmark"][-1], seen["zero"][-1])  # two different episodes
 
 
+def test_own_loop_timing_over_several_seeds_pools_each_seeds_episode():
+    """With ``seeds=2`` every controller runs its own episodes from seeds 1 and 2 (each the episode
+    of that seed run alone), the calls are pooled and each seed's mean is kept."""
+    first_points = {}
+
+    def make(label):
+        controller = controllers.make(label)
+        original = controller.act
+
+        def act(obs):
+            first_points.setdefault(label, []).append(np.array(obs["points"], copy=True))
+            return original(obs)
+
+        controller.act = act
+        return controller
+
+    labels, steps = ("benchmark", "zero"), 3
+    summary = time_closed_loop("rope", "matching_zig_path", labels, make, steps, 1, seeds=2)
+    for label in labels:
+        record = summary[label]
+        assert record["calls"] == 2 * steps and len(record["per_seed_mean_ms"]) == 2
+        assert np.mean(record["per_seed_mean_ms"]) == pytest.approx(record["mean_ms"])  # equal steps per seed
+        seen = first_points[label]
+        assert len(seen) == 4 * steps  # two passes per seed
+        for k, seed in enumerate((1, 2)):
+            env = dirigid_suite.load("rope", "matching_zig_path", task_kwargs={"random": seed})
+            alone = [before["points"] for before, *_ in _steps(env, controllers.make(label), steps)]
+            timed = seen[(2 * k + 1) * steps:(2 * k + 2) * steps]
+            assert all(np.array_equal(a, b) for a, b in zip(timed, alone, strict=True)), (label, seed)
+    with pytest.raises(ValueError, match="seeds"):
+        time_closed_loop("rope", "matching_zig_path", labels, make, steps, 1, seeds=0)
+
+
 def test_the_scatter_fallback_draws_on_an_agg_canvas():
     env = dirigid_suite.load("rope", "matching_zig_path", task_kwargs={"random": 0})
     env.reset()

@@ -7,7 +7,12 @@ call, next to the paper's values (34-236 ms per call for its method on a desktop
 :mod:`dirigid_suite.experiments.timing`.
 
     python tools/bench_controllers.py --out results/bench_controllers [--states N] [--seed S] [--quick]
-        [--tasks rope.wrapping_cylinder,cloth.passing_single_pole] [--closed-loop-steps N] [--quiet]
+        [--tasks rope.wrapping_cylinder,cloth.passing_single_pole] [--closed-loop-steps N]
+        [--closed-loop-seeds N] [--quiet]
+
+A closed loop is chaotic, so one seed's own episode is one trajectory: ``--closed-loop-seeds`` times
+each controller's own episodes from that many seeds, their calls pooled (the JSON keeps each seed's
+mean).
 
 Writes ``bench_controllers.json`` and ``bench_controllers.png``.
 """
@@ -37,10 +42,12 @@ def main(argv=None) -> int:
     parser.add_argument("--tasks", default=None, help="comma-separated domain.task names (default: all four)")
     parser.add_argument("--closed-loop-steps", type=positive_int, default=None,
                         help="steps of each controller's own episode (default: the task's episode)")
+    parser.add_argument("--closed-loop-seeds", type=positive_int, default=1,
+                        help="own episodes per controller, from seeds --seed on (default 1)")
     args = parser.parse_args(argv)
     tasks = tuple(args.tasks.split(",")) if args.tasks else None
     return run_tool(args, lambda: bench_controllers(args.out, args.quick, args.seed, args.states, tasks,
-                                                    args.closed_loop_steps), bench_table,
+                                                    args.closed_loop_steps, args.closed_loop_seeds), bench_table,
                     f"{os.path.join(args.out, 'bench_controllers.json')} and bench_controllers.png")
 
 

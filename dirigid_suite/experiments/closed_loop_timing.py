@@ -12,6 +12,10 @@ and each call is timed where the controller itself led the object.
 
 Each episode runs twice from the same seed, the first untimed: a closed loop is deterministic, so the
 timed pass meets only solver sizes the first one built.
+
+One seed is one trajectory, and a closed loop is chaotic: measured on ``cloth.covering_two_cylinders``
+(quiet machine, seeds 0-9), ``dirigid`` over the cone-only controller per seed ran from 0.66 to
+1.83. So several seeds may be timed (``seeds``): their calls are pooled, and each seed's mean is kept.
 """
 
 from __future__ import annotations
@@ -24,21 +28,44 @@ from dirigid_suite.experiments.sim_speed import load_untimed
 
 
 def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, seed: int,
-                     summarize=summarize) -> dict:
-    """Per controller label: ``summarize`` of its calls' samples in its own episode of ``steps`` steps.
+                     summarize=summarize, seeds: int = 1) -> dict:
+    """Per controller label: ``summarize`` of its calls' samples in its own episodes of ``steps`` steps,
+    with ``per_seed_mean_ms`` (each seed's mean time per call [ms]) added when the record is a dict.
 
     Args:
-        domain, task: the control task; every episode starts from seed ``seed``, never ends early
-            (a torn object is still stepped, as the replayed states are).
+        domain, task: the control task; the episodes start from seeds ``seed`` to
+            ``seed + seeds - 1``, never end early (a torn object is still stepped, as the replayed
+            states are).
         labels: controller labels; ``make(label)`` a new controller.
         steps: control steps per episode (None: the task's time limit).
         summarize: ``summarize(samples, failures)`` -> the label's record, ``samples`` as
-            :func:`~dirigid_suite.experiments.call_samples.new_samples` holds them (default: the
-            statistics of :func:`~dirigid_suite.experiments.call_samples.summarize`).
+            :func:`~dirigid_suite.experiments.call_samples.new_samples` holds them, every seed's calls
+            pooled (default: the statistics of :func:`~dirigid_suite.experiments.call_samples.summarize`).
+        seeds: how many seeds (>= 1).
     """
+    if seeds < 1:
+        raise ValueError(f"seeds must be an integer >= 1, got {seeds!r}")
     labels = tuple(labels)
     controllers = {label: make(label) for label in labels}
     samples = new_samples(labels)
+    per_seed = {label: [] for label in labels}
+    failures = dict.fromkeys(labels, 0)
+    for k in range(seed, seed + seeds):
+        before = {label: len(samples[label]["wall_ms"]) for label in labels}
+        _time_episodes(domain, task, labels, controllers, samples, steps, k)
+        for label in labels:
+            failures[label] += controllers[label].last_info.failures  # counted per episode (reset)
+            walls = samples[label]["wall_ms"][before[label]:]
+            per_seed[label].append(float(sum(walls) / max(len(walls), 1)))
+    out = {label: summarize(samples[label], failures[label]) for label in labels}
+    for label, record in out.items():
+        if isinstance(record, dict):
+            record["per_seed_mean_ms"] = per_seed[label]
+    return out
+
+
+def _time_episodes(domain, task, labels, controllers, samples, steps, seed) -> None:
+    """Every label's episode from ``seed``, untimed then timed, the timed calls added to ``samples``."""
     for timed in (False, True):
         # A new environment per pass and controller: a reset draws the next initial state of the
         # seed's stream, and both passes must run the same episode.
@@ -47,7 +74,7 @@ def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, se
             steps = runs[labels[0]][0].task.spec.time_limit_steps
         steps_now = {label: _reset(*runs[label]) for label in labels}
         what = "timing" if timed else "first pass (untimed)"
-        with progress.steps(steps, f"{domain}.{task}: own closed loops, {what}") as bar:
+        with progress.steps(steps, f"{domain}.{task}: own closed loops, seed {seed}, {what}") as bar:
             for t in range(steps):
                 for j in range(len(labels)):
                     label = labels[(j + t) % len(labels)]
@@ -60,7 +87,6 @@ def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, se
                     if timed:
                         add_call(samples[label], wall, controller.last_info)
                 bar.update(1)
-    return {label: summarize(samples[label], controllers[label].last_info.failures) for label in labels}
 
 
 def _reset(env, controller):

@@ -113,12 +113,13 @@ def plot_bench(tasks: dict, path: pathlib.Path) -> None:
 
 
 def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int | None = None,
-                      tasks: tuple[str, ...] | None = None, closed_loop_steps: int | None = None) -> dict:
+                      tasks: tuple[str, ...] | None = None, closed_loop_steps: int | None = None,
+                      closed_loop_seeds: int = 1) -> dict:
     """Table I: time per call of the controllers of :data:`BENCH_CONTROLLERS` on the same recorded
     states of the control tasks (``tasks``: ``"domain.task"`` names, default all four), and in their
     own closed loops of ``closed_loop_steps`` steps (default: the task's episode;
-    :data:`QUICK_CLOSED_LOOP_STEPS` with ``quick``); writes ``bench_controllers.json`` and
-    ``bench_controllers.png``."""
+    :data:`QUICK_CLOSED_LOOP_STEPS` with ``quick``) from ``closed_loop_seeds`` seeds (``seed`` on,
+    calls pooled); writes ``bench_controllers.json`` and ``bench_controllers.png``."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n = states if states is not None else (QUICK_BENCH_STATES if quick else BENCH_STATES)
@@ -128,15 +129,17 @@ def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int |
     if tasks is not None and len(selected) != len(tasks):
         known = ", ".join(f"{d}.{t}" for d, t in CONTROL_TASKS)
         raise ValueError(f"unknown control task in {tasks!r}; known: {known}")
-    tasks = {f"{d}.{t}": bench_task(d, t, n, seed, closed_loop_steps)
+    tasks = {f"{d}.{t}": bench_task(d, t, n, seed, closed_loop_steps, closed_loop_seeds)
              for d, t in progress.each(selected, "controller time (Table I)", "task", label=".".join)}
     data = {
         "experiment": "controller time per call (paper Table I)", "seed": seed, "quick": quick,
+        "closed_loop_seeds": closed_loop_seeds,
         "method": "one benchmark rollout per task recorded; every controller run once over the states "
                   "untimed (every solver size built), reset, then called on every recorded state, in order, "
                   "the controllers' order rotated state by state; wall time of the call. closed_loop: each "
                   "controller in its own episode from the same seed, the environments stepped in turn (order "
-                  "rotated step by step), each episode run twice and the second timed",
+                  "rotated step by step), each episode run twice and the second timed; with several seeds "
+                  "their calls pooled (per_seed_mean_ms: each seed's mean)",
         "machine": machine_state(),
         "paper_machine": f"desktop {MACHINE} (paper Section V-E)",
         "tasks": tasks,
@@ -146,15 +149,18 @@ def bench_controllers(out_dir, quick: bool = False, seed: int = 0, states: int |
     return data
 
 
-def bench_task(domain: str, task: str, n: int, seed: int, closed_loop_steps: int | None = None) -> dict:
+def bench_task(domain: str, task: str, n: int, seed: int, closed_loop_steps: int | None = None,
+               closed_loop_seeds: int = 1) -> dict:
     """One task's record: every controller timed on ``n`` recorded states, beside the paper, and in
-    its own closed loop of ``closed_loop_steps`` steps (None: the task's episode)."""
+    its own closed loops of ``closed_loop_steps`` steps (None: the task's episode) from
+    ``closed_loop_seeds`` seeds."""
     name = f"{domain}.{task}"
     scene, recorded = record_states(domain, task, n, seed)
     progress.note(f"{name}: timing {', '.join(BENCH_CONTROLLERS)} on the {n} states")
     per = time_controllers(scene, recorded)
     bm = per["benchmark"]
-    closed = time_closed_loop(domain, task, BENCH_CONTROLLERS, make_bench_controller, closed_loop_steps, seed)
+    closed = time_closed_loop(domain, task, BENCH_CONTROLLERS, make_bench_controller, closed_loop_steps, seed,
+                              seeds=closed_loop_seeds)
     return {
         "states": n, "d_max": scene.d_max, "controllers": per, "closed_loop": closed,
         "ratio_closed_loop_dirigid_over_cone": closed["dirigid"]["mean_ms"] / closed["dirigid_cone"]["mean_ms"],
