@@ -45,6 +45,12 @@ row per gripper on the most stretched rest path from its grasp to an anchor (the
 formula with the far end fixed). The failing robustness runs on seeds 1, 6 and 8 fell to 0-13
 steps above gamma_s + 0.02, but seed 4 rose to 26 at the defaults (from 0).
 
+What the rows cost in task error, measured on ``cloth.covering_two_cylinders`` (seeds 0-19, mean
+final error +- standard error): 16.2 +- 2.0 with them, 11.5 +- 1.4 with the paper's cones instead
+(reversal damping and trust region kept; max gamma 1.30, up to 47% of a run's steps above gamma_s
++ 0.02), 15.2 +- 2.3 for the paper's controller; and 21.7 (seeds 0-9) with the rows and cones at
+gamma_s + 0.05. So it is which motions the rows forbid, not the stretch they allow, that costs cover.
+
 Everything here works on the observation and the static scene. The path and pair rows' arithmetic
 runs as loops compiled by Numba (:mod:`controllers.stretching_kernels`), in the order of operations
 of the NumPy formulas they replaced, so that every row is the same number bit for bit.
