@@ -150,14 +150,14 @@ def test_a_closed_loop_run_side_by_side_is_each_controller_s_own_episode():
 def test_own_loop_timing_over_several_seeds_pools_each_seeds_episode():
     """With ``seeds=2`` every controller runs its own episodes from seeds 1 and 2 (each the episode
     of that seed run alone), the calls are pooled and each seed's mean is kept."""
-    first_points = {}
+    seen_points = {}
 
     def make(label):
         controller = controllers.make(label)
         original = controller.act
 
         def act(obs):
-            first_points.setdefault(label, []).append(np.array(obs["points"], copy=True))
+            seen_points.setdefault(label, []).append(np.array(obs["points"], copy=True))
             return original(obs)
 
         controller.act = act
@@ -169,7 +169,7 @@ def test_own_loop_timing_over_several_seeds_pools_each_seeds_episode():
         record = summary[label]
         assert record["calls"] == 2 * steps and len(record["per_seed_mean_ms"]) == 2
         assert np.mean(record["per_seed_mean_ms"]) == pytest.approx(record["mean_ms"])  # equal steps per seed
-        seen = first_points[label]
+        seen = seen_points[label]
         assert len(seen) == 4 * steps  # two passes per seed
         for k, seed in enumerate((1, 2)):
             env = dirigid_suite.load("rope", "matching_zig_path", task_kwargs={"random": seed})

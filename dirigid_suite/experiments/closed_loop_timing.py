@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from dirigid_suite.experiments import progress
 from dirigid_suite.experiments.call_samples import add_call, new_samples, summarize
 from dirigid_suite.experiments.sim_speed import load_untimed
@@ -55,8 +57,7 @@ def time_closed_loop(domain: str, task: str, labels, make, steps: int | None, se
         _time_episodes(domain, task, labels, controllers, samples, steps, k)
         for label in labels:
             failures[label] += controllers[label].last_info.failures  # counted per episode (reset)
-            walls = samples[label]["wall_ms"][before[label]:]
-            per_seed[label].append(float(sum(walls) / max(len(walls), 1)))
+            per_seed[label].append(float(np.mean(samples[label]["wall_ms"][before[label]:])))
     out = {label: summarize(samples[label], failures[label]) for label in labels}
     for label, record in out.items():
         if isinstance(record, dict):
