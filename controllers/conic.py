@@ -26,10 +26,12 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
-from controllers import dual_bounds
+from controllers import dense_conic, dual_bounds
 from controllers.constraints import ConstraintSet
 from dirigid_suite.step_bound import StepBound
 
+BACKENDS = ("clarabel", "dense")
+DENSE_MAX_ITER = 50  # the dense solver's iterations before Clarabel takes over (it needs 8-25)
 _INFEASIBLE = (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible)
 _SOLVED = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 
@@ -171,14 +173,20 @@ class ConicQP:
     dense-to-sparse conversion, against 6 us for an update and about 100 us for a solve).
     """
 
-    def __init__(self, cons: ConstraintSet, tighten: float = 1e-9, tol: float = 1e-10, rows: tuple | None = None):
-        """cons: the set; tighten: as :func:`conic_rows`; tol: Clarabel's gap and feasibility
-        tolerances; rows: ``conic_rows(cons, tighten)`` if already computed."""
-        self.tighten, self.tol = tighten, tol
+    def __init__(self, cons: ConstraintSet, tighten: float = 1e-9, tol: float = 1e-10, rows: tuple | None = None,
+                 backend: str = "clarabel"):
+        """cons: the set; tighten: as :func:`conic_rows`; tol: the solver's gap and feasibility
+        tolerances; rows: ``conic_rows(cons, tighten)`` if already computed; backend: ``"clarabel"``,
+        or ``"dense"`` (:mod:`controllers.dense_conic`, with Clarabel where it does not converge)."""
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
+        self.tighten, self.tol, self.backend = tighten, tol, backend
         a, b, cones = conic_rows(cons, tighten) if rows is None else rows
         self.structure = _structure(cons, len(b))
         n = self.structure[0]
         self.size = n
+        num_g, socs = n // 6, self.structure[2]
+        self._sizes = np.array([7, 4] * num_g + [4] * len(socs), np.int64)  # conic_rows' SOCs in order
         cols, rows = np.nonzero(_pattern(self.structure).T)  # column-major order of the pattern
         self._a_rows, self._a_cols = rows, cols
         self._a_indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))]
@@ -196,6 +204,7 @@ class ConicQP:
         self._p_flat = self._p_rows * n + self._p_cols
         self._solver = None
         self.solves, self.iterations = 0, 0  # solves and interior-point iterations, for reports
+        self.fallbacks = 0  # dense solves handed to Clarabel
         self._z = None  # the last solve's dual, for lower_bound
 
     def _layout(self) -> None:
@@ -218,6 +227,7 @@ class ConicQP:
         if np.count_nonzero(values) != np.count_nonzero(a):
             raise ValueError("constraint rows outside their structure's pattern")
         self._a_values, self._b = values, b
+        self._a_dense = np.ascontiguousarray(a, float) if self.backend == "dense" else None
         self._a_lin, self._a_soc = a[: len(self._lin)], a[len(b) - len(self._soc_rows) :]
         self._new_rows = True
 
@@ -230,8 +240,20 @@ class ConicQP:
         Returns:
             ``(x, status)`` as :func:`solve_qp` (``x`` in scaled units, None unless ``"ok"``).
         """
-        values = np.ravel(np.asarray(p, float)).take(self._p_flat)
         q = np.asarray(q, float)
+        if self.backend == "dense":
+            status, x, _, z, iterations = dense_conic.solve(
+                np.ascontiguousarray(p, float), q, self._a_dense, self._b, self.structure[1], self._sizes,
+                self.size // 6, self.tol, DENSE_MAX_ITER)
+            self.solves += 1
+            self.iterations += iterations
+            if status == dense_conic.SOLVED:
+                self._z = z
+                return x, "ok"
+            if status == dense_conic.INFEASIBLE:
+                return None, "infeasible"
+            self.fallbacks += 1  # not converged: Clarabel decides
+        values = np.ravel(np.asarray(p, float)).take(self._p_flat)
         if self._solver is None:
             # The patterns' CSC matrices are built once per structure (SciPy's constructor checks
             # them, 20 us each) and given this problem's values: Clarabel copies them at setup.
@@ -292,8 +314,8 @@ class ConicQPCache:
     """One :class:`ConicQP` per constraint structure, kept across states (a controller's episode):
     a state whose structure was seen re-uses that solver with new ``A``, ``b``."""
 
-    def __init__(self, tighten: float = 1e-9, tol: float = 1e-10, max_size: int = 8):
-        self.tighten, self.tol, self.max_size = tighten, tol, max_size
+    def __init__(self, tighten: float = 1e-9, tol: float = 1e-10, max_size: int = 8, backend: str = "clarabel"):
+        self.tighten, self.tol, self.max_size, self.backend = tighten, tol, max_size, backend
         self._qps: dict = {}
 
     def get(self, cons: ConstraintSet) -> ConicQP:
@@ -304,7 +326,7 @@ class ConicQPCache:
         if qp is None:
             if len(self._qps) >= self.max_size:
                 self._qps.pop(next(iter(self._qps)))
-            qp = self._qps[key] = ConicQP(cons, self.tighten, self.tol, rows)
+            qp = self._qps[key] = ConicQP(cons, self.tighten, self.tol, rows, self.backend)
         else:
             qp._set_values(rows[0], rows[1])
         return qp

@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import Controller, ControllerInfo
-from controllers.conic import ConicQP, ConicQPCache
+from controllers.conic import BACKENDS, ConicQP, ConicQPCache
 from controllers.dirigid_pgd import DirigidParams
 from controllers.dirigid_residual import ResidualMap, point_parameters, point_prediction, point_residual, point_rows
 from controllers.gauss_newton import gauss_newton
@@ -143,6 +143,12 @@ class DirigidController(Controller):
                 decrease below this fraction of the (scaled) objective; qp_tol: Clarabel's gap and
                 feasibility tolerance on each subproblem (scaled to 1 at no motion); jit: evaluate the
                 residual compiled to C (:func:`controllers.dirigid_residual.point_residual`).
+            qp_backend: Gauss-Newton only: the subproblems' solver, ``"clarabel"`` or ``"dense"``
+                (:mod:`controllers.dense_conic`, a compiled interior-point method for these tiny
+                problems, with Clarabel where it does not converge; measured 1.2-2.3x faster a
+                solve, and the same objectives to 1e-8; not yet the default, since its answers,
+                equally optimal, differ where the model is flat and every closed-loop result would
+                have to be measured again).
             zero_start: Gauss-Newton only: a second run from no motion after the run from the
                 previous command, ``"auto"`` (only when that run failed: measured, it pays too rarely
                 otherwise, see :meth:`DirigidController._wants_zero_start`), ``"always"`` or ``"never"``.
@@ -158,6 +164,7 @@ class DirigidController(Controller):
         gn_rtol: float = 1e-7
         qp_tol: float = 1e-8
         jit: bool = True
+        qp_backend: str = "clarabel"
         zero_start: str = "auto"
         plane_range: float = 3.0
         cone_sides: int = 16
@@ -166,6 +173,9 @@ class DirigidController(Controller):
             super().__post_init__()
             if self.solver not in SOLVERS:
                 raise ValueError(f"solver must be one of {', '.join(map(repr, SOLVERS))}, got {self.solver!r}")
+            if self.qp_backend not in BACKENDS:
+                raise ValueError(f"qp_backend must be one of {', '.join(map(repr, BACKENDS))}, "
+                                 f"got {self.qp_backend!r}")
             if self.zero_start not in ("auto", "always", "never"):
                 raise ValueError(f"zero_start must be 'auto', 'always' or 'never', got {self.zero_start!r}")
             for name in ("max_iter", "gn_max_iter"):
@@ -192,7 +202,7 @@ class DirigidController(Controller):
         # Clarabel problems per constraint structure, re-used across states and episodes (only the
         # data changes): set up once per structure instead of once per call.
         if getattr(self, "_qps", None) is None:
-            self._qps = ConicQPCache(tol=cfg.qp_tol, max_size=16)
+            self._qps = ConicQPCache(tol=cfg.qp_tol, max_size=16, backend=cfg.qp_backend)
         self._residuals = {}  # point count -> ResidualMap (per scene: its gripper count)
         self._previous = np.zeros(scene.action_size)
         self._lam_g = None

@@ -30,6 +30,7 @@ BENCH_SPECS = {
     "dirigid": ("dirigid", {}),
     "dirigid_ipopt": ("dirigid", {"solver": "ipopt"}),
     "dirigid_cone": ("dirigid", dict(PAPER_OPTIONS)),  # the paper's controller
+    "dirigid_dense": ("dirigid", {"qp_backend": "dense"}),
     "dirigid_pgd": ("dirigid_pgd", {}),
 }
 BENCH_CONTROLLERS = tuple(BENCH_SPECS)
@@ -93,7 +94,7 @@ def plot_bench(tasks: dict, path: pathlib.Path) -> None:
     width = 0.8 / (len(BENCH_CONTROLLERS) + 2)
     x = np.arange(len(names))
     colors = {"benchmark": "tab:red", "dirigid": "tab:blue", "dirigid_ipopt": "tab:purple", "dirigid_cone": "tab:cyan",
-              "dirigid_pgd": "tab:green"}
+              "dirigid_pgd": "tab:green", "dirigid_dense": "tab:olive"}
     for j, c in enumerate(BENCH_CONTROLLERS):
         mean = [tasks[n]["controllers"][c]["mean_ms"] for n in names]
         p95 = [tasks[n]["controllers"][c]["p95_ms"] for n in names]
