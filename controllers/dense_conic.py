@@ -406,11 +406,17 @@ def solve(p, q, a, b, nl, sizes, num_g, tol, max_iter):
         if not (np.isfinite(gap) and np.isfinite(pobj)):
             status = NUMERICAL
             break
-        if (np.abs(rx).max() <= tol * nq and np.abs(rz).max() <= tol * nb
-                and gap <= tol * max(1.0, abs(pobj))):
+        rx_max = 0.0
+        for j in range(n):
+            rx_max = max(rx_max, abs(rx[j]))
+        rz_max = 0.0
+        for i in range(m):
+            rz_max = max(rz_max, abs(rz[i]))
+        if rx_max <= tol * nq and rz_max <= tol * nb and gap <= tol * max(1.0, abs(pobj)):
             status = SOLVED
             break
-        if it >= 4 and _certified_empty(a, b, z, nl, offs, sizes, num_g):
+        # An empty set keeps the primal residual from vanishing: only then is a proof looked for.
+        if it >= 4 and rz_max > 10.0 * tol * nb and _certified_empty(a, b, z, nl, offs, sizes, num_g):
             status = INFEASIBLE
             break
         mu = gap / deg

@@ -143,12 +143,10 @@ class DirigidController(Controller):
                 decrease below this fraction of the (scaled) objective; qp_tol: Clarabel's gap and
                 feasibility tolerance on each subproblem (scaled to 1 at no motion); jit: evaluate the
                 residual compiled to C (:func:`controllers.dirigid_residual.point_residual`).
-            qp_backend: Gauss-Newton only: the subproblems' solver, ``"clarabel"`` or ``"dense"``
+            qp_backend: Gauss-Newton only: the subproblems' solver, ``"dense"``
                 (:mod:`controllers.dense_conic`, a compiled interior-point method for these tiny
-                problems, with Clarabel where it does not converge; measured 1.2-2.3x faster a
-                solve, and the same objectives to 1e-8; not yet the default, since its answers,
-                equally optimal, differ where the model is flat and every closed-loop result would
-                have to be measured again).
+                problems, with Clarabel where it does not converge: measured 1.3-3.3x faster a solve
+                with the same objectives to 1e-8) or ``"clarabel"`` (the reference).
             zero_start: Gauss-Newton only: a second run from no motion after the run from the
                 previous command, ``"auto"`` (only when that run failed: measured, it pays too rarely
                 otherwise, see :meth:`DirigidController._wants_zero_start`), ``"always"`` or ``"never"``.
@@ -164,7 +162,7 @@ class DirigidController(Controller):
         gn_rtol: float = 1e-7
         qp_tol: float = 1e-8
         jit: bool = True
-        qp_backend: str = "clarabel"
+        qp_backend: str = "dense"
         zero_start: str = "auto"
         plane_range: float = 3.0
         cone_sides: int = 16

@@ -94,7 +94,7 @@ def test_dirigid_with_the_dense_backend_meets_the_set_and_matches_clarabel():
             overrides = {"stretching": "cone"} if k % 2 else {}
             for o, previous in _variants(scene, obs, rng):
                 dq, info = _run({"qp_backend": "dense", **overrides}, scene, o, previous)
-                dq_c, info_c = _run(overrides, scene, o, previous)
+                dq_c, info_c = _run({"qp_backend": "clarabel", **overrides}, scene, o, previous)
                 assert np.all(np.isfinite(dq)) and info.status == info_c.status
                 params = controllers.make("dirigid", **overrides).config.stretch_params()
                 full = build_constraints(scene, o, L_C, S_S, stretching=params)
