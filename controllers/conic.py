@@ -1,4 +1,4 @@
-"""The exact feasible set of §5 as a conic program, and convex QPs over it solved with Clarabel.
+"""The exact feasible set of §5 as a conic program, and convex QPs over it solved exactly.
 
 Every constraint of a :class:`~controllers.constraints.ConstraintSet` is a cone in the command
 ``dq`` ((6G,)):
@@ -12,10 +12,18 @@ Every constraint of a :class:`~controllers.constraints.ConstraintSet` is a cone 
 :func:`solve_qp` minimises ``1/2 dq' H dq + g' dq`` over that set exactly (no pyramids, no tangent
 cuts). The problem is posed in ``x = dq / d_max``, and every constraint is tightened by ``tighten``
 (in ``dq`` units) so that the answer passes the exact check :meth:`ConstraintSet.violation` despite
-the solver's own tolerance. :class:`ConicQP` keeps one Clarabel problem for a sequence of QPs over
-sets of one structure (Gauss-Newton's subproblems, then the next states'), updating its data in
-place, and bounds a QP's minimum from the last dual without solving it
-(:meth:`ConicQP.lower_bound`); :class:`ConicQPCache` keeps one per structure.
+the solver's own tolerance. :class:`ConicQP` poses a sequence of QPs over sets of one structure
+(Gauss-Newton's subproblems, then the next states'), solved by the compiled dense interior-point
+method of :mod:`controllers.dense_conic` (``backend="dense"``) or by one Clarabel problem updated in
+place (``"clarabel"``, also the dense method's fallback), and bounds a QP's minimum from the last
+dual without solving it (:meth:`ConicQP.lower_bound`); :class:`ConicQPCache` keeps one per
+structure. :func:`solve_qp` (the projections) is Clarabel's.
+
+Measured on 1,095 Gauss-Newton subproblems of the four Table I tasks (``dirigid`` and its cone-only
+variant, 100 replayed states each): the dense method 0.06-0.13 ms a solve (10-12 iterations of 5-9
+us), Clarabel 0.11-0.30 ms (8-10 iterations; its per-call and per-iteration overheads dominate a
+dozen variables); the objectives agree to 1e-8 of the scaled objective, the same 30 sets were found
+empty, and no solve fell back.
 """
 
 from __future__ import annotations

@@ -8,8 +8,10 @@ the table and first order for curved obstacles over one step), ``|dx|`` and ``ma
 
 - ``solver="gauss_newton"`` (default): Gauss-Newton on the weighted points' residuals
   (:mod:`controllers.gauss_newton`), each subproblem a convex QP over the *exact* feasible set (step
-  bound, collision, link and stretching rows, second-order cones) solved by Clarabel
-  (:class:`controllers.conic.ConicQP`, set up once per constraint structure and updated in place).
+  bound, collision, link and stretching rows, second-order cones) solved by a compiled dense
+  interior-point method (:mod:`controllers.dense_conic`; Clarabel, set up once per constraint
+  structure and updated in place, where it does not converge, or with ``qp_backend="clarabel"``:
+  :class:`controllers.conic.ConicQP`).
   Iterates stay feasible (convex combinations of feasible points); an infeasible warm start is
   replaced by the first subproblem's answer; an empty set is relaxed in
   :func:`controllers.projection.feasible_set`'s order.
@@ -133,14 +135,14 @@ class DirigidController(Controller):
     class Config(DirigidParams):
         """Attributes (beyond :class:`DirigidParams`):
             solver: ``"gauss_newton"`` (Gauss-Newton on the smoothed model, each subproblem a conic QP
-                over the exact feasible set solved by Clarabel), or a CasADi NLP plugin, ``"ipopt"``
+                over the exact feasible set, ``qp_backend``), or a CasADi NLP plugin, ``"ipopt"``
                 (interior point on the pyramid-approximated set: the reference) or ``"sqpmethod"``
                 (SQP with CasADi's active-set QP solver, which stalls at the cone's apex more often).
             max_iter: NLP solver iterations per call; tol: its tolerance on stationarity (the
                 objective is scaled to 1 at no motion; primal feasibility is held to 1e-8 and then
                 checked exactly).
             gn_max_iter: Gauss-Newton subproblems per call; gn_rtol: stop when the model predicts a
-                decrease below this fraction of the (scaled) objective; qp_tol: Clarabel's gap and
+                decrease below this fraction of the (scaled) objective; qp_tol: the conic solver's gap and
                 feasibility tolerance on each subproblem (scaled to 1 at no motion); jit: evaluate the
                 residual compiled to C (:func:`controllers.dirigid_residual.point_residual`).
             qp_backend: Gauss-Newton only: the subproblems' solver, ``"dense"``
@@ -197,7 +199,7 @@ class DirigidController(Controller):
         else:
             self._build = functools.partial(_build_solver, num_g=g, solver=cfg.solver,
                                             max_iter=cfg.max_iter, tol=cfg.tol)
-        # Clarabel problems per constraint structure, re-used across states and episodes (only the
+        # Conic problems per constraint structure, re-used across states and episodes (only the
         # data changes): set up once per structure instead of once per call.
         if getattr(self, "_qps", None) is None:
             self._qps = ConicQPCache(tol=cfg.qp_tol, max_size=16, backend=cfg.qp_backend)
@@ -270,7 +272,7 @@ class DirigidController(Controller):
         d = full.d_max
         active = np.flatnonzero(problem.weight > 0)
         q, _ = point_parameters(problem, observation, self.scene, d, cfg.plane_range, active)
-        q[:, -1] /= _objective_scale(problem)  # f = 1 at no motion: Clarabel sees numbers of order one
+        q[:, -1] /= _objective_scale(problem)  # f = 1 at no motion: the conic solver sees numbers of order one
         residual = self._residuals.get(len(q))
         if residual is None:
             residual = self._residuals[len(q)] = ResidualMap(self.scene.num_grippers, q, d, cfg.jit)
@@ -289,7 +291,7 @@ class DirigidController(Controller):
             if run.status != "infeasible":
                 break
         if run.status != "ok" and not prev_ok:
-            # Clarabel failed before reaching the set: start again from feasible_set's projection.
+            # The conic solver failed before reaching the set: start again from feasible_set's projection.
             cons, warm, status = feasible_set(previous, cons)
             qp, prev_ok = self._qps.get(cons), False
             run = self._gauss_newton(residual, qp, warm / d, cons.feasible(warm))
@@ -307,7 +309,7 @@ class DirigidController(Controller):
         candidates = [previous] if prev_ok else []
         if best.status == "ok" and np.all(np.isfinite(best.x)):
             x = best.x * d
-            if not cons.feasible(x):  # Clarabel's tolerance beyond the tightening: repair exactly
+            if not cons.feasible(x):  # the solver's tolerance beyond the tightening: repair exactly
                 x, ok = project(x, cons)
                 if not ok:
                     return cons, candidates, iters, residual.evals, status

@@ -87,7 +87,7 @@ def lagrangian_bound(p, q, a_lin, b_lin, z_lin, a_soc, b_soc, z_soc, lam, lam_ro
 @numba.njit(cache=True)
 def previous_dual_bound(p, q, z, lin, soc_rows, step_heads, rot_heads, a_lin, a_soc, b, scale2, d, radius,
                         rot_radius):
-    """The bound with the last solve's dual ``z`` (Clarabel's, all rows): the linear part clipped to
+    """The bound with the last solve's dual ``z`` (the conic solver's, all rows): the linear part clipped to
     ``>= 0``, each stretching SOC block scaled radially into the cone, the ball multipliers from the
     balls' heads (``lam = z_0 d / r``: equal gradients on the boundary)."""
     z_lin = np.maximum(z[lin], 0.0)

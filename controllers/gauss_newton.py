@@ -71,8 +71,8 @@ def gauss_newton(residual: Callable, subproblem: Callable, x0: np.ndarray, feasi
 
     A bound only stops the iteration where the subproblem's solve would have stopped it (a predicted
     decrease below ``rtol * f`` takes no step), so the bounds save solves without choosing another
-    iterate. (Clarabel's answers after a data update depend, at the 1e-11 level, on what the problem
-    solved before, so skipping solves may move later answers by that much.)
+    iterate. (With Clarabel, answers after a data update depend, at the 1e-11 level, on what the
+    problem solved before, so skipping solves may move later answers by that much.)
     """
     x = np.asarray(x0, float).copy()
     r, jac = residual(x)

@@ -30,7 +30,7 @@ BENCH_SPECS = {
     "dirigid": ("dirigid", {}),
     "dirigid_ipopt": ("dirigid", {"solver": "ipopt"}),
     "dirigid_cone": ("dirigid", dict(PAPER_OPTIONS)),  # the paper's controller
-    "dirigid_dense": ("dirigid", {"qp_backend": "dense"}),
+    "dirigid_clarabel": ("dirigid", {"qp_backend": "clarabel"}),  # the subproblems' reference solver
     "dirigid_pgd": ("dirigid_pgd", {}),
 }
 BENCH_CONTROLLERS = tuple(BENCH_SPECS)
@@ -66,7 +66,7 @@ def time_controllers(scene, states, names=BENCH_CONTROLLERS) -> dict:
 
     Every controller first runs once over all the states, untimed, so that each solver size the timed
     pass meets is already built (IPOPT per point-slot and row count, Gauss-Newton's residual map per
-    point count and Clarabel problem per constraint structure); then, reset, it replays the states
+    point count and conic problem per constraint structure); then, reset, it replays the states
     in order (each keeps its own warm start), the controllers' order rotated state by state.
     """
     ctrls = {}
@@ -94,7 +94,7 @@ def plot_bench(tasks: dict, path: pathlib.Path) -> None:
     width = 0.8 / (len(BENCH_CONTROLLERS) + 2)
     x = np.arange(len(names))
     colors = {"benchmark": "tab:red", "dirigid": "tab:blue", "dirigid_ipopt": "tab:purple", "dirigid_cone": "tab:cyan",
-              "dirigid_pgd": "tab:green", "dirigid_dense": "tab:olive"}
+              "dirigid_pgd": "tab:green", "dirigid_clarabel": "tab:olive"}
     for j, c in enumerate(BENCH_CONTROLLERS):
         mean = [tasks[n]["controllers"][c]["mean_ms"] for n in names]
         p95 = [tasks[n]["controllers"][c]["p95_ms"] for n in names]
