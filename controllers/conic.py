@@ -171,9 +171,10 @@ def _csc_template(rows: np.ndarray, indptr: np.ndarray, shape: tuple, key: tuple
 
 class ConicQP:
     """``min 1/2 x' P x + q' x`` over the exact set of a :class:`ConstraintSet`, in ``x = dq / d_max``,
-    on one Clarabel problem re-solved for new data.
+    by the dense interior-point method (``backend="dense"``, the rows as a dense ``A``) or on one
+    Clarabel problem re-solved for new data (``"clarabel"``, and the dense method's fallback).
 
-    ``P`` has a fixed pattern, its whole upper triangle, and ``A`` the pattern of its constraint
+    For Clarabel, ``P`` has a fixed pattern, its whole upper triangle, and ``A`` the pattern of its constraint
     structure (:func:`_pattern`, explicit zeros kept), so that after the first :meth:`solve` new values
     of ``P``, ``q`` (each Gauss-Newton iteration) and of ``A``, ``b`` (a new state with the same
     structure, :class:`ConicQPCache`) only go to ``DefaultSolver.update`` (presolve off, zeros not
@@ -195,21 +196,11 @@ class ConicQP:
         self.size = n
         num_g, socs = n // 6, self.structure[2]
         self._sizes = np.array([7, 4] * num_g + [4] * len(socs), np.int64)  # conic_rows' SOCs in order
-        cols, rows = np.nonzero(_pattern(self.structure).T)  # column-major order of the pattern
-        self._a_rows, self._a_cols = rows, cols
-        self._a_indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))]
-        self._a_flat = rows * n + cols
         self._cones = cones
         self._a_shape = a.shape
+        self._a_flat = None  # Clarabel's sparsity patterns, built on its first use (_clarabel_pattern)
         self._layout()
         self._set_values(a, b)
-        # Column-major upper triangle of P: column j holds rows 0..j.
-        self._p_cols = np.repeat(np.arange(n), np.arange(1, n + 1))
-        self._p_rows = np.concatenate([np.arange(j + 1) for j in range(n)])
-        self._p_indptr = np.r_[0, np.cumsum(np.arange(1, n + 1))]
-        # Flat positions of the patterns' entries: take() on the raveled matrix gathers the same values
-        # as indexing with (rows, cols), in a fraction of the time (once per subproblem).
-        self._p_flat = self._p_rows * n + self._p_cols
         self._solver = None
         self.solves, self.iterations = 0, 0  # solves and interior-point iterations, for reports
         self.fallbacks = 0  # dense solves handed to Clarabel
@@ -230,12 +221,36 @@ class ConicQP:
         self._lin = np.arange(num_lin)
         self._soc_rows = num_lin + 11 * num_g + np.arange(4 * len(socs))
 
-    def _set_values(self, a: np.ndarray, b: np.ndarray) -> None:
+    def _clarabel_pattern(self) -> None:
+        """The CSC patterns of ``A`` and ``P`` and the flat positions of their entries (Clarabel only:
+        the dense backend reads ``A`` as it is)."""
+        if self._a_flat is not None:
+            return
+        n = self.size
+        cols, rows = np.nonzero(_pattern(self.structure).T)  # column-major order of the pattern
+        self._a_rows, self._a_cols = rows, cols
+        self._a_indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))]
+        self._a_flat = rows * n + cols
+        # Column-major upper triangle of P: column j holds rows 0..j.
+        self._p_cols = np.repeat(np.arange(n), np.arange(1, n + 1))
+        self._p_rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+        self._p_indptr = np.r_[0, np.cumsum(np.arange(1, n + 1))]
+        # Flat positions of the patterns' entries: take() on the raveled matrix gathers the same values
+        # as indexing with (rows, cols), in a fraction of the time (once per subproblem).
+        self._p_flat = self._p_rows * n + self._p_cols
+
+    def _a_values_of(self, a: np.ndarray) -> np.ndarray:
+        """``A``'s entries in Clarabel's pattern order."""
+        self._clarabel_pattern()
         values = np.ravel(a).take(self._a_flat)
         if np.count_nonzero(values) != np.count_nonzero(a):
             raise ValueError("constraint rows outside their structure's pattern")
-        self._a_values, self._b = values, b
-        self._a_dense = np.ascontiguousarray(a, float) if self.backend == "dense" else None
+        return values
+
+    def _set_values(self, a: np.ndarray, b: np.ndarray) -> None:
+        self._a, self._b = np.ascontiguousarray(a, float), b
+        # Clarabel's copy of A's entries, gathered only when Clarabel solves.
+        self._a_values = self._a_values_of(a) if self.backend == "clarabel" else None
         self._a_lin, self._a_soc = a[: len(self._lin)], a[len(b) - len(self._soc_rows) :]
         self._new_rows = True
 
@@ -251,7 +266,7 @@ class ConicQP:
         q = np.asarray(q, float)
         if self.backend == "dense":
             status, x, _, z, iterations = dense_conic.solve(
-                np.ascontiguousarray(p, float), q, self._a_dense, self._b, self.structure[1], self._sizes,
+                np.ascontiguousarray(p, float), q, self._a, self._b, self.structure[1], self._sizes,
                 self.size // 6, self.tol, DENSE_MAX_ITER)
             self.solves += 1
             self.iterations += iterations
@@ -261,6 +276,8 @@ class ConicQP:
             if status == dense_conic.INFEASIBLE:
                 return None, "infeasible"
             self.fallbacks += 1  # not converged: Clarabel decides
+            if self._a_values is None:
+                self._a_values = self._a_values_of(self._a)
         values = np.ravel(np.asarray(p, float)).take(self._p_flat)
         if self._solver is None:
             # The patterns' CSC matrices are built once per structure (SciPy's constructor checks
