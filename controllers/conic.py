@@ -271,8 +271,10 @@ class ConicQP:
             self.solves += 1
             self.iterations += iterations
             if status == dense_conic.SOLVED:
-                self._z = z
-                return x, "ok"
+                # Views with NumPy's own float64 descriptor (Numba's arrays carry an equal one of
+                # their own, which np.asarray(..., float) then wraps in a new view further down).
+                self._z = np.asarray(z, float)
+                return np.asarray(x, float), "ok"
             if status == dense_conic.INFEASIBLE:
                 return None, "infeasible"
             self.fallbacks += 1  # not converged: Clarabel decides
