@@ -9,7 +9,7 @@ solvers", 2010): an infeasible-start path-following method on the central path, 
 scaling ``W`` per cone (``W z = W^-1 s = lam``), Mehrotra's predictor-corrector, each Newton system
 reduced to the normal equations ``(P + A' W^-2 A) dx = r`` and solved by a Cholesky factorisation.
 Everything is a compiled loop (Numba) over preallocated arrays: measured on 1,095 subproblems of
-the four Table I tasks, 8-13 µs an iteration and 0.08-0.13 ms a solve, against Clarabel's 0.11-0.30
+the four Table I tasks, 5-11 us an iteration and 0.06-0.13 ms a solve, against Clarabel's 0.11-0.30
 ms (the objectives agree to 1e-8 of the scaled objective, see :mod:`tests.test_dense_conic`).
 
 An empty set is reported only with a proof: the dual iterate ``z`` (in the self-dual ``K``) gives

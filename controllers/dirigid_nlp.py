@@ -147,7 +147,7 @@ class DirigidController(Controller):
                 residual compiled to C (:func:`controllers.dirigid_residual.point_residual`).
             qp_backend: Gauss-Newton only: the subproblems' solver, ``"dense"``
                 (:mod:`controllers.dense_conic`, a compiled interior-point method for these tiny
-                problems, with Clarabel where it does not converge: measured 1.3-3.3x faster a solve
+                problems, with Clarabel where it does not converge: measured 1.5-3x faster a solve
                 with the same objectives to 1e-8) or ``"clarabel"`` (the reference).
             zero_start: Gauss-Newton only: a second run from no motion after the run from the
                 previous command, ``"auto"`` (only when that run failed: measured, it pays too rarely
