@@ -15,7 +15,7 @@ With ``--scenes extra`` (scenes of dirigid_suite/experiments/extra_scenes.py), `
 processes, ``episodes.jsonl`` (resumable) and ``summary.txt`` (the table and each acceptance line
 judged: :mod:`dirigid_suite.experiments.stretching_verdicts`) in the output folder.
 
-    python tools/stretching.py --scenes extra --out results/extra [--seeds 0,1] [--workers 2] [--quiet]
+    python tools/stretching.py --scenes extra --out results/extra [--seeds 0,1,2,3,4] [--workers 2] [--quiet]
 
 Logic: :mod:`dirigid_suite.experiments.stretching` (Fig. 7) and
 :mod:`dirigid_suite.experiments.stretching_study`.

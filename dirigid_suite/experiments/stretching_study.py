@@ -163,7 +163,10 @@ def robustness_episodes(seeds=range(10), tasks=STUDY_TASKS, spread: float = 0.25
     return eps
 
 
-def extra_episodes(seeds=(0, 1)) -> list[Episode]:
+def extra_episodes(seeds=range(5)) -> list[Episode]:
+    """The unseen scenes, every controller, seeds 0-4 by default: on seeds 0-1 of the one-gripper pole
+    drag no controller stretches the rope (max gamma 1.03-1.04, gamma_s 1.1), so "below the
+    benchmark's max gamma" there compares two slack ropes; over seeds 0-4 the benchmark reaches 1.095."""
     return [_episode(f"extra.{name}", label, over, s) for name in EXTRA_SCENES for label, over in CONTROLLERS
             for s in seeds]
 
