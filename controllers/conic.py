@@ -228,7 +228,7 @@ class ConicQP:
             return
         n = self.size
         cols, rows = np.nonzero(_pattern(self.structure).T)  # column-major order of the pattern
-        self._a_rows, self._a_cols = rows, cols
+        self._a_rows = rows
         self._a_indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))]
         self._a_flat = rows * n + cols
         # Column-major upper triangle of P: column j holds rows 0..j.

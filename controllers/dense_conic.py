@@ -27,6 +27,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from controllers.cholesky_kernels import factor, solve_factored
+
 # Division by zero gives inf/nan (checked) instead of raising inside the loop.
 _JIT = dict(cache=True, error_model="numpy")
 
@@ -231,42 +233,6 @@ def _shift_into(u, nl, offs, sizes):
 
 
 @numba.njit(**_JIT)
-def _chol(h, fac):
-    """Cholesky factor of ``h`` (its lower triangle) into ``fac``; False if not positive definite."""
-    n = h.shape[0]
-    for j in range(n):
-        acc = h[j, j]
-        for k in range(j):
-            acc -= fac[j, k] * fac[j, k]
-        if not acc > 0.0:
-            return False
-        fac[j, j] = np.sqrt(acc)
-        inv = 1.0 / fac[j, j]
-        for i in range(j + 1, n):
-            acc = h[i, j]
-            for k in range(j):
-                acc -= fac[i, k] * fac[j, k]
-            fac[i, j] = acc * inv
-    return True
-
-
-@numba.njit(**_JIT)
-def _chol_solve(fac, r, x):
-    """``x = (fac fac')^-1 r``."""
-    n = len(r)
-    for i in range(n):
-        acc = r[i]
-        for k in range(i):
-            acc -= fac[i, k] * x[k]
-        x[i] = acc / fac[i, i]
-    for i in range(n - 1, -1, -1):
-        acc = x[i]
-        for k in range(i + 1, n):
-            acc -= fac[k, i] * x[k]
-        x[i] = acc / fac[i, i]
-
-
-@numba.njit(**_JIT)
 def _certified_empty(a, b, z, nl, offs, sizes, num_g):
     """Whether z proves the set empty: for feasible x, z'(b - A x) >= 0 (z in K), and over the step
     balls |S x_g| <= r_g (the first 2G SOCs) min (A'z)'x >= -sum r_g |S^-1 (A'z)_g|."""
@@ -357,40 +323,24 @@ def solve(p, q, a, b, nl, sizes, num_g, tol, max_iter):
     h = p + a.T @ a
     fac = np.zeros((n, n))
     x = np.zeros(n)
-    if not _chol(h, fac):
+    if not factor(h, fac):
         return NUMERICAL, x, np.zeros(m), np.zeros(m), 0
-    _chol_solve(fac, -q + a.T @ b, x)
+    solve_factored(fac, -q + a.T @ b, x)
     z = a @ x - b
     s = -z
     _shift_into(s, nl, offs, sizes)
     _shift_into(z, nl, offs, sizes)
-    wl = np.ones(nl)
-    beta = np.ones(nc)
-    v = np.zeros(m)
-    lam = np.zeros(m)
+    # Work arrays, allocated once per solve.
+    wl, beta, v, lam = np.ones(nl), np.ones(nc), np.zeros(m), np.zeros(m)
     bw = np.zeros((m, n))
-    t1 = np.zeros(m)
-    t2 = np.zeros(m)
-    t3 = np.zeros(m)
-    d = np.zeros(m)
-    dx = np.zeros(n)
-    dsa = np.zeros(m)
-    dza = np.zeros(m)
-    dz = np.zeros(m)
-    winv_rz = np.zeros(m)
+    t1, t2, t3, d, tt = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m)
+    ax, rz, ds, dz, dsa, dza, winv_rz = (np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
+                                         np.zeros(m), np.zeros(m))
+    dx, px, atz, rx, rhs, btt = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     nb = 1.0 + np.abs(b).max()
     nq = 1.0 + np.abs(q).max()
     status = MAX_ITER
     it = 0
-    px = np.zeros(n)
-    atz = np.zeros(n)
-    ax = np.zeros(m)
-    rx = np.zeros(n)
-    rz = np.zeros(m)
-    ds = np.zeros(m)
-    tt = np.zeros(m)
-    rhs = np.zeros(n)
-    btt = np.zeros(n)
     while it < max_iter:
         _matvec(p, x, px)
         _matTvec(a, z, atz)
@@ -425,7 +375,7 @@ def solve(p, q, a, b, nl, sizes, num_g, tol, max_iter):
             break
         _winv_cols(a, nl, offs, sizes, wl, beta, v, bw)
         _gram(p, bw, h)
-        if not _chol(h, fac):
+        if not factor(h, fac):
             status = NUMERICAL
             break
         _apply_w(rz, nl, offs, sizes, wl, beta, v, winv_rz, True)
@@ -453,7 +403,7 @@ def solve(p, q, a, b, nl, sizes, num_g, tol, max_iter):
             _matTvec(bw, tt, btt)
             for j in range(n):
                 rhs[j] = -rx[j] - btt[j]
-            _chol_solve(fac, rhs, dx)
+            solve_factored(fac, rhs, dx)
             _matvec(bw, dx, t3)
             for i in range(m):
                 t3[i] += tt[i]

@@ -24,10 +24,16 @@ import math
 import numba
 import numpy as np
 
+from controllers.cholesky_kernels import solve_factored
+
 
 @numba.njit(cache=True)
 def _cholesky_solve(k: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``k^-1 rhs`` for a symmetric positive definite ``k`` (n, n); an empty array if it is not."""
+    """``k^-1 rhs`` for a symmetric positive definite ``k`` (n, n); an empty array if it is not.
+
+    The factor divides by the pivot where :func:`controllers.cholesky_kernels.factor` multiplies by
+    its inverse: kept, since the bounds decide which subproblems are solved and their rounding is
+    what the measured episodes ran on."""
     n = k.shape[0]
     low = np.zeros((n, n))
     for j in range(n):
@@ -43,16 +49,7 @@ def _cholesky_solve(k: np.ndarray, rhs: np.ndarray) -> np.ndarray:
                 t -= low[i, m] * low[j, m]
             low[i, j] = t / low[j, j]
     y = np.empty(n)
-    for i in range(n):
-        t = rhs[i]
-        for m in range(i):
-            t -= low[i, m] * y[m]
-        y[i] = t / low[i, i]
-    for i in range(n - 1, -1, -1):
-        t = y[i]
-        for m in range(i + 1, n):
-            t -= low[m, i] * y[m]
-        y[i] = t / low[i, i]
+    solve_factored(low, rhs, y)
     return y
 
 

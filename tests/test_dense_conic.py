@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from rollout_states import rollout_states
-from test_gauss_newton import CASES, L_C, S_S, _run, _variants
+from test_gauss_newton import CASES, L_C, S_S, _run, _variants, empty_set_state
 
 import controllers
 from controllers import dense_conic
@@ -32,7 +32,7 @@ def _objective(p, q, x):
 
 def test_dense_solves_match_clarabel_and_meet_the_exact_set():
     rng = np.random.default_rng(5)
-    count, infeasible = 0, 0
+    count = 0
     for cons in (c for c in _sets(rng) for _ in range(2)):  # two objectives per set
         n = 6 * cons.num_grippers
         m = rng.normal(size=(n + 4, n))
@@ -44,28 +44,15 @@ def test_dense_solves_match_clarabel_and_meet_the_exact_set():
         assert status_d == status_c
         count += 1
         if status_c == "infeasible":
-            infeasible += 1
             continue
         assert cons.feasible(x_d * cons.d_max)  # tightened by 1e-9 m: the exact set holds
         f_c, f_d = _objective(p, q, x_c), _objective(p, q, x_d)
         assert f_d <= f_c + 1e-7 * max(1.0, abs(f_c)), (f_d, f_c)
     assert count >= 190
-    print(f"{count} subproblems, {infeasible} empty")
 
 
 def test_an_empty_set_is_certified_and_a_feasible_one_never_is():
-    scene, states = rollout_states("rope", "wrapping_cylinder")
-    obs = dict(states[-1])
-    obs["stretch_ratio"] = np.float64(scene.gamma_s + 0.05)
-    params = controllers.make("dirigid").config.stretch_params()
-    cons = build_constraints(scene, obs, L_C, S_S, stretching=params)
-    # Gripper 0 touches an obstacle behind its cone (as test_gauss_newton's empty set): empty.
-    axis = next(k.axis for k in cons.cones if k.gripper == 0)
-    o = dict(obs)
-    o["gripper_obstacle_normal"] = np.array(obs["gripper_obstacle_normal"], float)
-    o["gripper_obstacle_normal"][0] = -axis
-    o["gripper_obstacle_distance"] = np.array(obs["gripper_obstacle_distance"], float)
-    o["gripper_obstacle_distance"][0] = 0.0
+    scene, params, cons, o = empty_set_state()  # test_gauss_newton's empty set, and its feasible one
     n = 6 * scene.num_grippers
     for c, empty in ((build_constraints(scene, o, L_C, S_S, stretching=params), True), (cons, False)):
         a, b, _ = conic_rows(c)

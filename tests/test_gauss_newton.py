@@ -180,18 +180,24 @@ def test_commands_meet_the_exact_constraints_and_match_ipopt():
     assert ratios.max() <= 1.01, f"worst ratio {ratios.max():.4f}"
 
 
-def test_an_empty_set_is_relaxed_as_feasible_set_does():
+def empty_set_state():
+    """``(scene, params, cons, o)``: a stretched rope's constraints ``cons`` at its observation, and
+    an observation ``o`` whose set is empty. Gripper 0 touches an obstacle behind its cone: backing
+    off (half a step along n) and moving the grasp inside the cone around -n cannot both hold."""
     scene, obs = _random_cons_rope()
     params = controllers.make("dirigid").config.stretch_params()
     cons = build_constraints(scene, obs, L_C, S_S, stretching=params)
-    # Gripper 0 touches an obstacle behind its cone: backing off (half a step along n) and moving
-    # the grasp inside the cone around -n cannot both hold.
     axis = next(k.axis for k in cons.cones if k.gripper == 0)
     o = dict(obs)
     o["gripper_obstacle_normal"] = np.array(obs["gripper_obstacle_normal"], float)
     o["gripper_obstacle_normal"][0] = -axis
     o["gripper_obstacle_distance"] = np.array(obs["gripper_obstacle_distance"], float)
     o["gripper_obstacle_distance"][0] = 0.0
+    return scene, params, cons, o
+
+
+def test_an_empty_set_is_relaxed_as_feasible_set_does():
+    scene, params, _, o = empty_set_state()
     full = build_constraints(scene, o, L_C, S_S, stretching=params)
     assert outer_infeasible(full)
     for previous in (np.zeros(scene.action_size), scene.step_bound.clip(np.ones(scene.action_size))):
