@@ -34,8 +34,9 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
-from controllers import dense_conic, dual_bounds
+from controllers import dense_conic, dual_bounds, gn_kernels
 from controllers.constraints import ConstraintSet
+from controllers.gauss_newton import GaussNewtonResult
 from dirigid_suite.step_bound import StepBound
 
 BACKENDS = ("clarabel", "dense")
@@ -303,6 +304,41 @@ class ConicQP:
             return None, f"clarabel: {solution.status}"
         self._z = np.asarray(solution.z, float)
         return np.asarray(solution.x, float), "ok"
+
+    def gauss_newton(self, points: np.ndarray, d_max: float, x0: np.ndarray, feasible: bool, max_iter: int,
+                     rtol: float, ridge: float = 1e-9, armijo: float = 1e-4, shrink: float = 0.5,
+                     max_backtracks: int = 12) -> GaussNewtonResult | None:
+        """:func:`controllers.gauss_newton.gauss_newton` over this set on ``dirigid``'s residual, as one
+        compiled loop (:func:`controllers.gn_kernels.gauss_newton`; dense backend only).
+
+        Args:
+            points: (N, point_rows(G)) the points' parameters
+                (:func:`controllers.dirigid_residual.point_parameters`); d_max: the step bound [m].
+            x0: (n,) the scaled start; feasible: whether it is in the set; the rest as
+                :func:`~controllers.gauss_newton.gauss_newton` (with this problem's
+                :meth:`lower_bound` and :meth:`refit_lower_bound`).
+
+        Returns:
+            The run, or None when a subproblem did not converge in the dense method (the caller then
+            runs the Python loop, whose subproblems fall back to Clarabel); nothing is changed then.
+        """
+        if self.backend != "dense":
+            raise ValueError("the compiled Gauss-Newton loop needs backend='dense'")
+        has_z = self._z is not None
+        z = self._z if has_z else np.zeros(len(self._b))
+        status, x, f, solves, evals, iterations, z, has_z = gn_kernels.gauss_newton(
+            np.ascontiguousarray(points, float), float(d_max), np.asarray(x0, float), bool(feasible), self._a,
+            self._b, self.structure[1], self._sizes, self.size // 6, self.tol, DENSE_MAX_ITER, z, has_z,
+            self._lin, self._soc_rows, self._step_heads, self._rot_heads, self._scale2, self._d, self._radius,
+            self._rot_radius, max_iter, rtol, ridge, armijo, shrink, max_backtracks)
+        if status == gn_kernels.FALLBACK:
+            return None
+        self.solves += solves
+        self.iterations += iterations
+        if has_z:
+            self._z = np.asarray(z, float)
+        return GaussNewtonResult(np.asarray(x, float), float(f), int(solves), int(evals),
+                                 "infeasible" if status == gn_kernels.INFEASIBLE else "ok")
 
     def lower_bound(self, p: np.ndarray, q: np.ndarray) -> float:
         """A lower bound on ``min 1/2 x' P x + q' x`` over the (tightened) set, without a solve.

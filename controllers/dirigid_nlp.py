@@ -149,6 +149,10 @@ class DirigidController(Controller):
                 (:mod:`controllers.dense_conic`, a compiled interior-point method for these tiny
                 problems, with Clarabel where it does not converge: measured 1.5-3x faster a solve
                 with the same objectives to 1e-8) or ``"clarabel"`` (the reference).
+            compiled_loop: Gauss-Newton with the dense backend: the whole loop as one compiled
+                function (:mod:`controllers.gn_kernels`, the residual's Jacobian derived by hand and
+                tested against the CasADi function to 1e-12); False: the Python loop on the CasADi
+                residual (the reference; also where a dense subproblem does not converge).
             zero_start: Gauss-Newton only: a second run from no motion after the run from the
                 previous command, ``"auto"`` (only when that run failed: measured, it pays too rarely
                 otherwise, see :meth:`DirigidController._wants_zero_start`), ``"always"`` or ``"never"``.
@@ -165,6 +169,7 @@ class DirigidController(Controller):
         qp_tol: float = 1e-8
         jit: bool = True
         qp_backend: str = "dense"
+        compiled_loop: bool = True
         zero_start: str = "auto"
         plane_range: float = 3.0
         cone_sides: int = 16
@@ -273,11 +278,7 @@ class DirigidController(Controller):
         active = np.flatnonzero(problem.weight > 0)
         q, _ = point_parameters(problem, observation, self.scene, d, cfg.plane_range, active)
         q[:, -1] /= _objective_scale(problem)  # f = 1 at no motion: the conic solver sees numbers of order one
-        residual = self._residuals.get(len(q))
-        if residual is None:
-            residual = self._residuals[len(q)] = ResidualMap(self.scene.num_grippers, q, d, cfg.jit)
-        else:
-            residual.set_params(q, d)
+        self._points, self._d, self._evals = q, d, 0
         previous = self._previous
         iters = 0
         # feasible_set's relaxations, in its order: the first set that holds the previous command or
@@ -286,7 +287,7 @@ class DirigidController(Controller):
         for level, cons in full.relaxations():
             qp, status = self._qps.get(cons), level
             prev_ok = cons.feasible(previous)
-            run = self._gauss_newton(residual, qp, previous / d, prev_ok)
+            run = self._gauss_newton(qp, previous / d, prev_ok)
             iters += run.iterations
             if run.status != "infeasible":
                 break
@@ -294,7 +295,7 @@ class DirigidController(Controller):
             # The conic solver failed before reaching the set: start again from feasible_set's projection.
             cons, warm, status = feasible_set(previous, cons)
             qp, prev_ok = self._qps.get(cons), False
-            run = self._gauss_newton(residual, qp, warm / d, cons.feasible(warm))
+            run = self._gauss_newton(qp, warm / d, cons.feasible(warm))
             iters += run.iterations
         if run.status != "ok":
             status = f"gauss_newton: {run.status}"
@@ -302,7 +303,7 @@ class DirigidController(Controller):
         best = run
         if self._wants_zero_start(run, previous):
             zero = np.zeros_like(previous)
-            again = self._gauss_newton(residual, qp, zero, _zero_feasible(cons))
+            again = self._gauss_newton(qp, zero, _zero_feasible(cons))
             iters += again.iterations
             if again.status == "ok" and (best.status != "ok" or again.f < best.f):
                 best = again
@@ -312,14 +313,29 @@ class DirigidController(Controller):
             if not cons.feasible(x):  # the solver's tolerance beyond the tightening: repair exactly
                 x, ok = project(x, cons)
                 if not ok:
-                    return cons, candidates, iters, residual.evals, status
+                    return cons, candidates, iters, self._evals, status
             candidates.insert(0, x)
-        return cons, candidates, iters, residual.evals, status
+        return cons, candidates, iters, self._evals, status
 
-    def _gauss_newton(self, residual: ResidualMap, qp: ConicQP, x0: np.ndarray, feasible: bool):
+    def _gauss_newton(self, qp: ConicQP, x0: np.ndarray, feasible: bool):
+        """One Gauss-Newton run on this call's points (``self._points``): the compiled loop with the
+        dense backend (``compiled_loop``), else, or where a dense subproblem does not converge, the
+        Python loop on the CasADi residual."""
         cfg = self.config
-        return gauss_newton(residual, qp.solve, x0, feasible, max_iter=cfg.gn_max_iter, rtol=cfg.gn_rtol,
-                            lower_bound=qp.lower_bound, refit_bound=qp.refit_lower_bound)
+        q, d = self._points, self._d
+        run = None
+        if cfg.compiled_loop and qp.backend == "dense":
+            run = qp.gauss_newton(q, d, x0, feasible, cfg.gn_max_iter, cfg.gn_rtol)
+        if run is None:
+            residual = self._residuals.get(len(q))
+            if residual is None:
+                residual = self._residuals[len(q)] = ResidualMap(self.scene.num_grippers, q, d, cfg.jit)
+            else:
+                residual.set_params(q, d)
+            run = gauss_newton(residual, qp.solve, x0, feasible, max_iter=cfg.gn_max_iter, rtol=cfg.gn_rtol,
+                               lower_bound=qp.lower_bound, refit_bound=qp.refit_lower_bound)
+        self._evals += run.evals
+        return run
 
     def _wants_zero_start(self, run, previous: np.ndarray) -> bool:
         """Whether to run Gauss-Newton again from no motion after the run from ``previous``.

@@ -218,7 +218,8 @@ def test_config_checks_the_solver():
 def test_lower_bounds_only_skip_solves_that_would_stop_the_iteration(monkeypatch):
     # Each Gauss-Newton run of the controller twice, without and with the lower bounds: the bounds
     # prove convergence in place of a solve, so the iterates are the same (to Clarabel's dependence
-    # on the solves before, 1e-11), in fewer solves.
+    # on the solves before, 1e-11), in fewer solves. The Python loop (the compiled one takes its
+    # iterates: tests/test_gn_kernels.py).
     from controllers import dirigid_nlp
 
     real, runs = dirigid_nlp.gauss_newton, []
@@ -233,11 +234,11 @@ def test_lower_bounds_only_skip_solves_that_would_stop_the_iteration(monkeypatch
     for domain, task in (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole")):
         scene, states = _states(domain, task)
         for overrides in ({}, {"stretching": "cone"}):
-            ctrl = controllers.make("dirigid", **overrides)
+            ctrl = controllers.make("dirigid", compiled_loop=False, **overrides)
             ctrl.reset(scene)
             for obs in states:
                 ctrl(obs)
-    assert all(p.status == b.status and np.abs(p.x - b.x).max() <= 1e-9 for p, b in runs)
+    assert runs and all(p.status == b.status and np.abs(p.x - b.x).max() <= 1e-9 for p, b in runs)
     assert sum(b.iterations for _, b in runs) < sum(p.iterations for p, _ in runs)
 
 

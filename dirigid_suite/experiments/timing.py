@@ -31,6 +31,7 @@ BENCH_SPECS = {
     "dirigid_ipopt": ("dirigid", {"solver": "ipopt"}),
     "dirigid_cone": ("dirigid", dict(PAPER_OPTIONS)),  # the paper's controller
     "dirigid_clarabel": ("dirigid", {"qp_backend": "clarabel"}),  # the subproblems' reference solver
+    "dirigid_python_loop": ("dirigid", {"compiled_loop": False}),  # Gauss-Newton as a Python loop
     "dirigid_pgd": ("dirigid_pgd", {}),
 }
 BENCH_CONTROLLERS = tuple(BENCH_SPECS)
