@@ -23,6 +23,8 @@ import warnings
 import casadi as ca
 import numpy as np
 
+from controllers.gn_kernels import fill_point_parameters
+
 FAR = 1e3  # [m] plane distance of points too far from any obstacle to reach it in one step
 
 
@@ -168,29 +170,25 @@ def point_parameters(problem, observation: dict, scene, d_max: float, plane_rang
     """
     st = problem.state
     num_p, num_g = st.theta.shape
-    index = np.arange(num_p) if points is None else np.asarray(points, int)
-    num, o = len(index), 9 * num_g
-    # Each block is written into its columns of one array (the same numbers as stacking the blocks,
-    # without the intermediate arrays: this runs on every controller call).
-    q = np.empty((num, point_rows(num_g)))
-    per_gripper = q[:, :o].reshape(num, num_g, 9)  # a view: the rows' first 9G columns, per gripper
-    theta = st.theta[index]
-    np.multiply(theta, st.beta[index], out=per_gripper[..., 0])
-    per_gripper[..., 1] = st.alpha_gain[index]
-    np.multiply(theta, st.w_r[index], out=per_gripper[..., 2])
-    per_gripper[..., 3:6] = st.d_unit[index]
-    per_gripper[..., 6:9] = st.r[index]
-    plane_n, plane_l = q[:, o : o + 3], q[:, o + 3]
-    plane_n[...] = 0.0
-    plane_l[...] = FAR
-    if scene.obstacles and num:
+    index = np.arange(num_p) if points is None else np.asarray(points, np.int64)
+    q = np.empty((len(index), point_rows(num_g)))
+    dist, normal = _NO_PLANES
+    if scene.obstacles and len(index):
         if getattr(problem, "distances", None) is not None:
-            dist, normal = problem.distances.dist[index], problem.distances.normal[index]
+            dist, normal = problem.distances.dist, problem.distances.normal
         else:
-            dist, normal, _ = scene.obstacle_set.signed_distance(np.asarray(observation["points"], float)[index])
-        near = dist < plane_range * d_max
-        plane_n[near] = normal[near]
-        plane_l[near] = np.maximum(dist[near], 0.0)
-    q[:, o + 4 : o + 7] = problem.delta[index]
-    q[:, o + 7] = problem.weight[index]
+            dist, normal, _ = scene.obstacle_set.signed_distance(np.asarray(observation["points"], float))
+    # One compiled loop writes every column (the same numbers as NumPy's indexing and products,
+    # without their two dozen calls: this runs on every controller call).
+    fill_point_parameters(index, _c(st.theta), _c(st.beta), _c(st.alpha_gain), _c(st.w_r), _c(st.d_unit),
+                          _c(st.r), plane_range * d_max, _c(dist), _c(normal), FAR, _c(problem.delta),
+                          _c(problem.weight), q)
     return q, index
+
+
+_NO_PLANES = (np.zeros(0), np.zeros((0, 3)))
+
+
+def _c(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (a view when it already is one)."""
+    return np.ascontiguousarray(a, dtype=float)

@@ -10,6 +10,8 @@ import numpy as np
 def quat_to_rot(quat: np.ndarray) -> np.ndarray:
     """(..., 4) wxyz unit quaternions -> (..., 3, 3) rotation matrices."""
     q = np.asarray(quat, dtype=float)
+    if q.ndim == 2 and len(q) <= _FEW:
+        return _few_quat_to_rot(q)
     q = q / np.sqrt(np.einsum("...k,...k->...", q, q))[..., None]
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     out = np.empty(q.shape[:-1] + (3, 3))
@@ -22,6 +24,23 @@ def quat_to_rot(quat: np.ndarray) -> np.ndarray:
     out[..., 2, 0] = 2 * (x * z - y * w)
     out[..., 2, 1] = 2 * (y * z + x * w)
     out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+_FEW = 8  # up to this many quaternions (a gripper count), a loop over the rows
+
+
+def _few_quat_to_rot(q: np.ndarray) -> np.ndarray:
+    """:func:`quat_to_rot` of a few (N, 4) quaternions as a loop over the rows, for the same numbers:
+    the norm's squares summed as NumPy's ``einsum`` pairs them (even then odd lanes). NumPy's per-call
+    overhead on (2, 4) arrays is six times the arithmetic, and this runs on every controller call."""
+    out = np.empty((len(q), 3, 3))
+    for k, (w, x, y, z) in enumerate(q.tolist()):
+        n = math.sqrt((w * w + y * y) + (x * x + z * z))
+        w, x, y, z = w / n, x / n, y / n, z / n
+        out[k] = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+                  (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+                  (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
     return out
 
 

@@ -61,3 +61,12 @@ def test_the_readme_scene_example_builds_and_runs():
     ts = env.reset()
     assert ts.observation["points"].shape == (26, 3)
     assert env.task.scene.spec.name == "mine.rope_past_a_post"
+
+
+def test_a_few_quaternions_take_the_loop_with_the_general_paths_numbers():
+    rng = np.random.default_rng(0)
+    for count in range(1, 9):
+        q = rng.normal(size=(count, 4)) * rng.uniform(0.5, 2.0)  # not normalised: both normalise
+        few, general = quat_to_rot(q), quat_to_rot(q[None])[0]  # (N, 4) loop vs (1, N, 4) NumPy
+        np.testing.assert_allclose(few, general, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(few @ few.transpose(0, 2, 1), np.broadcast_to(np.eye(3), few.shape), atol=1e-14)
