@@ -34,7 +34,7 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
-from controllers import dense_conic, dual_bounds, gn_kernels
+from controllers import constraint_kernels, dense_conic, dual_bounds, gn_kernels
 from controllers.constraints import ConstraintSet
 from controllers.gauss_newton import GaussNewtonResult
 from dirigid_suite.step_bound import StepBound
@@ -72,43 +72,43 @@ def conic_rows(cons: ConstraintSet, tighten: float = 1e-9) -> tuple[np.ndarray, 
     Order of the blocks: linear rows (one non-negative cone), then per gripper the step SOC(7) and
     the rotation SOC(4), then one SOC(4) per stretching cone. Rows are in metres (``d_max x``): with
     rows of order one instead, Clarabel took 4% more iterations on the Gauss-Newton subproblems.
+    ``cones`` are Clarabel's (:func:`clarabel_cones` of :func:`conic_matrix`'s structure).
     """
+    a, b, num_lin, sizes = conic_matrix(cons, tighten)
+    return a, b, clarabel_cones(num_lin, sizes)
+
+
+def conic_matrix(cons: ConstraintSet, tighten: float = 1e-9) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+    """``(A, b, num_lin, sizes)`` of :func:`conic_rows`: the rows, the number of linear rows and the
+    second-order cones' sizes (int64) in row order, written by one compiled loop
+    (:func:`controllers.constraint_kernels.conic_matrix`)."""
     d = cons.d_max
-    n = 6 * cons.num_grippers
-    cones = []
-    a_lin, b_lin = cons.linear_rows()
-    halves = [k for k in cons.cones if k.cos_half <= 0.0]  # half-angle 90 degrees: u . v >= 0
-    if halves:
-        rows = np.zeros((len(halves), n))
-        for r, k in enumerate(halves):
-            rows[r, 6 * k.gripper : 6 * k.gripper + 6] = k.axis @ k.motion_map
-        a_lin, b_lin = np.vstack([a_lin, rows]), np.concatenate([b_lin, np.zeros(len(halves))])
-    socs = [k for k in cons.cones if k.cos_half > 0.0]
-    step_a, step_b, step_cones = _step_rows(cons.num_grippers, cons.step, tighten)
-    # The blocks are written into one array and scaled by d in place (d * x is x * d, bit for bit):
-    # the numbers of stacking the blocks and scaling the stack, without the intermediate arrays.
-    num_lin = len(b_lin)
-    a = np.zeros((num_lin + len(step_b) + 4 * len(socs), n))
+    num_g = cons.num_grippers
+    rows, rows_rhs = cons._extra
+    normal, rhs = cons._collision
+    cone_gripper, cone_map, cone_axis, cone_cos = cons._cone_arrays
+    socs = int(np.count_nonzero(cone_cos > 0.0))
+    num_lin = num_g + len(rows_rhs) + len(cone_cos) - socs
+    step_a, step_b, _ = _step_rows(num_g, cons.step, tighten)
+    a = np.zeros((num_lin + len(step_b) + 4 * socs, 6 * num_g))
     b = np.zeros(len(a))
-    if num_lin:
-        # a . dq >= b + t  <=>  s = a . x - (b + t) / d >= 0
-        np.negative(a_lin, out=a[:num_lin])
-        b[:num_lin] = -(b_lin + tighten) / d
-        cones.append(clarabel.NonnegativeConeT(num_lin))
-    o = num_lin + len(step_b)
-    a[num_lin:o], b[num_lin:o] = step_a, step_b
-    cones += step_cones
-    for k in socs:
-        # [u . v ; c' v] in SOC, c' = c (1 + 1e-6): slightly inside the exact cone, zero still in it.
-        m = np.zeros((3, n))
-        m[:, 6 * k.gripper : 6 * k.gripper + 6] = k.motion_map
-        a[o] = -(k.axis @ m)
-        np.multiply(-k.cos_half * (1.0 + 1e-6), m, out=a[o + 1 : o + 4])
-        o += 4
-        cones.append(clarabel.SecondOrderConeT(4))
-    a *= d
-    b *= d
-    return a, b, cones
+    constraint_kernels.conic_matrix(normal, rhs, rows, rows_rhs, cone_gripper, cone_map, cone_axis, cone_cos,
+                                    step_a, step_b, tighten, d, a, b)
+    return a, b, num_lin, _soc_sizes(num_g, socs)
+
+
+@functools.lru_cache(maxsize=64)
+def _soc_sizes(num_g: int, socs: int) -> np.ndarray:
+    """The second-order cones' sizes in :func:`conic_rows`' order: (7, 4) per gripper, 4 per stretching cone."""
+    out = np.array([7, 4] * num_g + [4] * socs, np.int64)
+    out.flags.writeable = False
+    return out
+
+
+def clarabel_cones(num_lin: int, sizes) -> list:
+    """Clarabel's cones for ``num_lin`` linear rows then second-order cones of ``sizes``."""
+    cones = [clarabel.NonnegativeConeT(num_lin)] if num_lin else []
+    return cones + [clarabel.SecondOrderConeT(int(k)) for k in sizes]
 
 
 @functools.lru_cache(maxsize=16)
@@ -186,18 +186,16 @@ class ConicQP:
     def __init__(self, cons: ConstraintSet, tighten: float = 1e-9, tol: float = 1e-10, rows: tuple | None = None,
                  backend: str = "clarabel"):
         """cons: the set; tighten: as :func:`conic_rows`; tol: the solver's gap and feasibility
-        tolerances; rows: ``conic_rows(cons, tighten)`` if already computed; backend: ``"clarabel"``,
+        tolerances; rows: ``conic_matrix(cons, tighten)`` if already computed; backend: ``"clarabel"``,
         or ``"dense"`` (:mod:`controllers.dense_conic`, with Clarabel where it does not converge)."""
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
         self.tighten, self.tol, self.backend = tighten, tol, backend
-        a, b, cones = conic_rows(cons, tighten) if rows is None else rows
+        a, b, num_lin, sizes = conic_matrix(cons, tighten) if rows is None else rows
         self.structure = _structure(cons, len(b))
-        n = self.structure[0]
-        self.size = n
-        num_g, socs = n // 6, self.structure[2]
-        self._sizes = np.array([7, 4] * num_g + [4] * len(socs), np.int64)  # conic_rows' SOCs in order
-        self._cones = cones
+        self.size = self.structure[0]
+        self._sizes = sizes  # conic_rows' SOCs in order
+        self._cones = None  # Clarabel's, built on its first use
         self._a_shape = a.shape
         self._a_flat = None  # Clarabel's sparsity patterns, built on its first use (_clarabel_pattern)
         self._layout()
@@ -206,6 +204,10 @@ class ConicQP:
         self.solves, self.iterations = 0, 0  # solves and interior-point iterations, for reports
         self.fallbacks = 0  # dense solves handed to Clarabel
         self._z = None  # the last solve's dual, for lower_bound
+        # The dual that last proved this structure's set empty (dense backend), tried on new data
+        # first: measured, a relaxation's full set stays empty for runs of states, and the old proof
+        # mostly still holds, where the interior-point method needs 5-10 iterations to find a new one.
+        self._farkas = None
 
     def _layout(self) -> None:
         """Where the blocks of :func:`conic_rows` sit, for :meth:`lower_bound`."""
@@ -266,17 +268,21 @@ class ConicQP:
         """
         q = np.asarray(q, float)
         if self.backend == "dense":
+            if self.still_empty():
+                return None, "infeasible"
             status, x, _, z, iterations = dense_conic.solve(
                 np.ascontiguousarray(p, float), q, self._a, self._b, self.structure[1], self._sizes,
                 self.size // 6, self.tol, DENSE_MAX_ITER)
             self.solves += 1
             self.iterations += iterations
             if status == dense_conic.SOLVED:
+                self._farkas = None
                 # Views with NumPy's own float64 descriptor (Numba's arrays carry an equal one of
                 # their own, which np.asarray(..., float) then wraps in a new view further down).
                 self._z = np.asarray(z, float)
                 return np.asarray(x, float), "ok"
             if status == dense_conic.INFEASIBLE:
+                self._farkas = np.asarray(z, float)
                 return None, "infeasible"
             self.fallbacks += 1  # not converged: Clarabel decides
             if self._a_values is None:
@@ -288,6 +294,8 @@ class ConicQP:
             pm = _csc_template(self._p_rows, self._p_indptr, (self.size, self.size), ("P", self.size))
             am = _csc_template(self._a_rows, self._a_indptr, self._a_shape, ("A", self.structure))
             pm.data, am.data = values, self._a_values
+            if self._cones is None:
+                self._cones = clarabel_cones(self.structure[1], self._sizes)
             self._solver = clarabel.DefaultSolver(pm, q, am, self._b, self._cones, _settings(self.tol))
             pm.data = am.data = None  # the shared templates keep no problem's values
         elif self._new_rows:
@@ -324,9 +332,11 @@ class ConicQP:
         """
         if self.backend != "dense":
             raise ValueError("the compiled Gauss-Newton loop needs backend='dense'")
+        if not feasible and self.still_empty():  # no solve, no evaluation: the old proof holds
+            return GaussNewtonResult(np.asarray(x0, float).copy(), np.inf, 0, 0, "infeasible")
         has_z = self._z is not None
         z = self._z if has_z else np.zeros(len(self._b))
-        status, x, f, solves, evals, iterations, z, has_z = gn_kernels.gauss_newton(
+        status, x, f, solves, evals, iterations, z, has_z, farkas = gn_kernels.gauss_newton(
             np.ascontiguousarray(points, float), float(d_max), np.asarray(x0, float), bool(feasible), self._a,
             self._b, self.structure[1], self._sizes, self.size // 6, self.tol, DENSE_MAX_ITER, z, has_z,
             self._lin, self._soc_rows, self._step_heads, self._rot_heads, self._scale2, self._d, self._radius,
@@ -337,8 +347,15 @@ class ConicQP:
         self.iterations += iterations
         if has_z:
             self._z = np.asarray(z, float)
+        self._farkas = np.asarray(farkas, float) if status == gn_kernels.INFEASIBLE else None
         return GaussNewtonResult(np.asarray(x, float), float(f), int(solves), int(evals),
                                  "infeasible" if status == gn_kernels.INFEASIBLE else "ok")
+
+    def still_empty(self) -> bool:
+        """Whether the dual that last proved this structure's set empty still proves the current one
+        empty (:func:`controllers.dense_conic.certifies_empty`); False without one."""
+        return self._farkas is not None and bool(dense_conic.certifies_empty(
+            self._a, self._b, self._farkas, self.structure[1], self._sizes, self.size // 6))
 
     def lower_bound(self, p: np.ndarray, q: np.ndarray) -> float:
         """A lower bound on ``min 1/2 x' P x + q' x`` over the (tightened) set, without a solve.
@@ -383,7 +400,7 @@ class ConicQPCache:
 
     def get(self, cons: ConstraintSet) -> ConicQP:
         """A :class:`ConicQP` posed over ``cons``."""
-        rows = conic_rows(cons, self.tighten)
+        rows = conic_matrix(cons, self.tighten)
         key = _structure(cons, len(rows[1]))
         qp = self._qps.get(key)
         if qp is None:

@@ -63,3 +63,50 @@ def constraint_margins(c, d_max, weight2, max_rotation, normal, rhs, rows, rows_
         along = (cone_axis[q, 0] * v0 + cone_axis[q, 1] * v1) + cone_axis[q, 2] * v2
         out[o + q] = cone_cos[q] * math.sqrt((v0 * v0 + v1 * v1) + v2 * v2) - along
     return out
+
+
+@numba.njit(cache=True)
+def conic_matrix(normal, rhs, rows, rows_rhs, cone_gripper, cone_map, cone_axis, cone_cos, step_a, step_b,
+                 tighten, d, a, b):
+    """The rows of :func:`controllers.conic.conic_rows` written into ``a`` (m, 6G), ``b`` (m,) (``a``
+    zero on entry), in its order: the linear rows (collision (G), then ``rows`` (R), then the cones
+    of half-angle 90 degrees as ``u . v >= 0``), the step blocks ``step_a``, ``step_b``, then one
+    SOC(4) ``[u . v ; c' v]`` per other cone (``c' = c (1 + 1e-6)``), every row tightened by
+    ``tighten`` [m] and scaled to metres (``d`` the step bound) as that function does."""
+    num_g = normal.shape[0]
+    n = 6 * num_g
+    lin = 0
+    for g in range(num_g):
+        for k in range(3):
+            a[lin, 6 * g + k] = -normal[g, k] * d
+        b[lin] = (-(rhs[g] + tighten) / d) * d
+        lin += 1
+    for r in range(rows.shape[0]):
+        for c in range(n):
+            a[lin, c] = -rows[r, c] * d
+        b[lin] = (-(rows_rhs[r] + tighten) / d) * d
+        lin += 1
+    for j in range(cone_gripper.size):
+        if cone_cos[j] <= 0.0:
+            g = cone_gripper[j]
+            for c in range(6):
+                a[lin, 6 * g + c] = -(cone_axis[j, 0] * cone_map[j, 0, c] + cone_axis[j, 1] * cone_map[j, 1, c]
+                                      + cone_axis[j, 2] * cone_map[j, 2, c]) * d
+            b[lin] = (-(0.0 + tighten) / d) * d
+            lin += 1
+    o = lin
+    for i in range(step_b.size):
+        for c in range(n):
+            a[o + i, c] = step_a[i, c] * d
+        b[o + i] = step_b[i] * d
+    o += step_b.size
+    for j in range(cone_gripper.size):
+        if cone_cos[j] > 0.0:
+            g = cone_gripper[j]
+            scale = -cone_cos[j] * (1.0 + 1e-6)
+            for c in range(6):
+                a[o, 6 * g + c] = -(cone_axis[j, 0] * cone_map[j, 0, c] + cone_axis[j, 1] * cone_map[j, 1, c]
+                                    + cone_axis[j, 2] * cone_map[j, 2, c]) * d
+                for k in range(3):
+                    a[o + 1 + k, 6 * g + c] = (scale * cone_map[j, k, c]) * d
+            o += 4

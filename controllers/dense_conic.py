@@ -257,6 +257,27 @@ def _certified_empty(a, b, z, nl, offs, sizes, num_g):
 
 
 @numba.njit(**_JIT)
+def certifies_empty(a, b, z, nl, sizes, num_g):
+    """Whether ``z`` (m,) proves the set ``b - A x in K`` empty (:func:`_certified_empty`): a dual
+    that certified an earlier set of the same structure empty, tried on new data before a solve."""
+    offs = np.empty(len(sizes), np.int64)
+    o = nl
+    for j in range(len(sizes)):
+        offs[j] = o
+        o += sizes[j]
+    for i in range(nl):
+        if z[i] < 0.0:
+            return False
+    for j in range(len(sizes)):
+        t = 0.0
+        for i in range(offs[j] + 1, offs[j] + sizes[j]):
+            t += z[i] * z[i]
+        if z[offs[j]] < np.sqrt(t):
+            return False
+    return _certified_empty(a, b, z, nl, offs, sizes, num_g)
+
+
+@numba.njit(**_JIT)
 def _matvec(a, x, out):
     """``out = a x`` (loops: a dozen columns, cheaper than a BLAS call)."""
     m, n = a.shape

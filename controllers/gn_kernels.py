@@ -194,10 +194,10 @@ def gauss_newton(q_points, d_max, x0, feasible, a, b, nl, sizes, num_g, qp_tol, 
             :func:`controllers.gauss_newton.gauss_newton`.
 
     Returns:
-        ``(status, x, f, solves, evals, qp_iterations, z, has_z)``: :data:`OK`, :data:`INFEASIBLE`
-        (the first subproblem's set is empty; ``x`` the start) or :data:`FALLBACK`; the last
-        iterate and its objective; subproblems solved, residual evaluations, interior-point
-        iterations; the last solve's dual.
+        ``(status, x, f, solves, evals, qp_iterations, z, has_z, farkas)``: :data:`OK`,
+        :data:`INFEASIBLE` (the first subproblem's set is empty; ``x`` the start) or :data:`FALLBACK`;
+        the last iterate and its objective; subproblems solved, residual evaluations, interior-point
+        iterations; the last solve's dual; the dual proving the set empty (empty unless INFEASIBLE).
     """
     n = x0.size
     m_res = 3 * q_points.shape[0]
@@ -213,6 +213,7 @@ def gauss_newton(q_points, d_max, x0, feasible, a, b, nl, sizes, num_g, qp_tol, 
     a_lin, a_soc = a[:nl], a[b.size - soc_rows.size :]
     b_lin, b_soc = b[lin], b[soc_rows]
     z_last = z.copy()
+    farkas = np.zeros(0)
     predicted = np.inf
     while solves < max_iter:
         _model(jac, r, x, ridge, h, g, qv)
@@ -230,6 +231,7 @@ def gauss_newton(q_points, d_max, x0, feasible, a, b, nl, sizes, num_g, qp_tol, 
         qp_iterations += its
         if sub == dense_conic.INFEASIBLE:
             status = INFEASIBLE
+            farkas = zs.copy()
             break
         if sub != dense_conic.SOLVED:
             status = FALLBACK
@@ -268,4 +270,4 @@ def gauss_newton(q_points, d_max, x0, feasible, a, b, nl, sizes, num_g, qp_tol, 
         r, rt = rt, r
         jac, jt = jt, jac
         f = ft
-    return status, x, f, solves, evals, qp_iterations, z_last, has_z
+    return status, x, f, solves, evals, qp_iterations, z_last, has_z, farkas

@@ -43,6 +43,7 @@ class Problem:
         self.weight = np.asarray(observation["desired_weight"], float)
         # Only weighted points enter the objective: predict and project only those.
         self._active = np.flatnonzero(self.weight > 0)
+        self._active_delta, self._active_weight = self.delta[None, self._active], self.weight[self._active]
         self._obstacles = self.state.obstacles
         self._active_distances_ = None
         self.evals = 0
@@ -66,8 +67,8 @@ class Problem:
         if self._obstacles is not None:
             distances = self._active_distances
             dps = project_onto_obstacles(distances.points, dps, self._obstacles, distances=distances)
-        err = self.delta[None, self._active] - dps
-        return np.einsum("p,npk,npk->n", self.weight[self._active], err, err)
+        err = self._active_delta - dps
+        return np.einsum("p,npk,npk->n", self._active_weight, err, err)
 
     def objective(self, dq: np.ndarray) -> float:
         return float(self.objective_batch(np.asarray(dq, float)[None])[0])

@@ -64,9 +64,10 @@ def test_the_compiled_loop_takes_the_python_loops_iterates():
     runs = 0
     for scene, qp, points, d, start, feasible in _subproblems():
         z_before = None if qp._z is None else qp._z.copy()
+        qp._farkas = None  # both loops find an empty set themselves (the cached proof: below)
         compiled = qp.gauss_newton(points, d, start, feasible, max_iter=20, rtol=1e-7)
         assert compiled is not None  # the dense method converged on every subproblem here
-        qp._z = z_before  # the Python loop starts from the same dual for its bounds
+        qp._z, qp._farkas = z_before, None  # the Python loop starts from the same dual for its bounds
         residual = ResidualMap(scene.num_grippers, points, d, jit=False)
         python = gauss_newton(residual, qp.solve, start, feasible, max_iter=20, rtol=1e-7,
                               lower_bound=qp.lower_bound, refit_bound=qp.refit_lower_bound)
@@ -99,3 +100,20 @@ def test_the_compiled_loop_needs_the_dense_backend():
     with pytest.raises(ValueError, match="dense"):
         qp.gauss_newton(np.zeros((0, 26)), full.d_max, np.zeros(scene.action_size), True, 20, 1e-7)
     assert isinstance(problem, Problem)
+
+
+def test_a_cached_proof_of_an_empty_set_only_ever_says_empty():
+    # Each subproblem's set with the proof of the last empty one of its structure: where the proof
+    # says empty, a solve from scratch (no proof) finds it empty too; it is tried on every set.
+    empty, proved = 0, 0
+    for _, qp, points, d, start, feasible in _subproblems():
+        claims = qp.still_empty()
+        proof, qp._farkas = qp._farkas, None
+        run = qp.gauss_newton(points, d, start, feasible, max_iter=20, rtol=1e-7)
+        empty += run.status == "infeasible"
+        if claims:
+            proved += 1
+            assert run.status == "infeasible" and not feasible
+        if run.status != "infeasible":
+            qp._farkas = proof  # keep the old proof for the structure's next set
+    assert empty >= 2 and proved >= 1

@@ -77,7 +77,7 @@ def project_onto_obstacles(
         distances = obstacles.distances(pts)
     elif distances.obstacles is not obstacles:
         raise ValueError("distances were computed for another obstacle set")
-    elif distances.points.shape != pts.shape or not (distances.points == pts).all():
+    elif distances.points is not pts and (distances.points.shape != pts.shape or not (distances.points == pts).all()):
         raise ValueError("distances were computed for other points")
     return _project(distances, np.array(dps, dtype=np.float64))
 
@@ -252,9 +252,13 @@ class DirectionalRigidityState(GeometryView):
         commands ``dqs`` ``(N, 6G)``: ``predict_batch(dqs, project=False)[:, index]`` without the other
         points' work (a controller scores the few points with a desired motion)."""
         index = np.asarray(index)
+        num_p = self._trans_gain.shape[0]
+        in_range = index.ndim == 1 and (not index.size or (0 <= index.min() and index.max() < num_p))
+        if index.dtype == np.int64 and in_range:
+            # Already what the loop takes (a controller's np.flatnonzero, every call): no conversion.
+            return self._motion(check_commands(dqs, self.geometry.num_grippers, batch=True), index)
         if index.ndim != 1 or not np.issubdtype(index.dtype, np.integer):
             raise ValueError(f"index must be a 1-D integer array, got {index.dtype} of shape {index.shape}")
-        num_p = self._trans_gain.shape[0]
         if index.size and (index.min() < -num_p or index.max() >= num_p):
             raise IndexError(f"point index out of range for {num_p} points")
         index = np.where(index < 0, index + num_p, index).astype(np.int64)
