@@ -108,6 +108,13 @@ class ConstraintSet:
         rows, the link rows, then the stretching rows."""
         return self._linear
 
+    def admits_no_motion(self, tol: float = 1e-9) -> bool:
+        """``feasible(0)`` for a fraction of its cost: no motion meets the step bound and every cone
+        (apex at 0), so only the linear rows ``a . dq >= b`` can exclude it (``b <= tol``)."""
+        rhs = self._collision[1]
+        extra = self._extra[1]
+        return float(rhs.max(initial=-np.inf)) <= tol and float(extra.max(initial=-np.inf)) <= tol
+
     def violation(self, dq: np.ndarray) -> np.ndarray:
         """(2G + G + links + rows + cones,) non-negative violations of every exact constraint (0 =
         satisfied): step norms, rotation bounds, collision rows, link and stretching rows, cones."""

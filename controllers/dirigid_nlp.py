@@ -303,7 +303,7 @@ class DirigidController(Controller):
         best = run
         if self._wants_zero_start(run, previous):
             zero = np.zeros_like(previous)
-            again = self._gauss_newton(qp, zero, _zero_feasible(cons))
+            again = self._gauss_newton(qp, zero, cons.admits_no_motion())
             iters += again.iterations
             if again.status == "ok" and (best.status != "ok" or again.f < best.f):
                 best = again
@@ -366,7 +366,7 @@ class DirigidController(Controller):
         cons, candidates, iters, solver_evals, status = solve(problem, full, observation)
         # Candidates: the solver's answer, the warm start and no motion; send the feasible one with
         # the best NumPy objective (the solvers see the smoothed model with plane projection).
-        if _zero_feasible(cons):
+        if cons.admits_no_motion():
             candidates.append(np.zeros(self.scene.action_size))
         if not candidates:  # only when nothing is feasible: send no motion and say so
             candidates = [np.zeros(self.scene.action_size)]
@@ -385,13 +385,6 @@ class DirigidController(Controller):
         )
         self._debug = (problem, cons, dq)
         return dq
-
-
-def _zero_feasible(cons) -> bool:
-    """``cons.feasible(0)`` for a fifth of its cost: no motion meets the step bound and every cone
-    (apex at 0), so only the linear rows ``a . dq >= b`` can exclude it."""
-    b = cons.linear_rows()[1]
-    return not len(b) or float(b.max()) <= 1e-9
 
 
 def _objective_scale(problem: Problem) -> float:
