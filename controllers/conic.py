@@ -413,18 +413,21 @@ class ConicQPCache:
 
 
 def solve_qp(hessian: np.ndarray, gradient: np.ndarray, cons: ConstraintSet,
-             tighten: float = 1e-9) -> tuple[np.ndarray | None, str]:
+             tighten: float = 1e-9, backend: str = "clarabel") -> tuple[np.ndarray | None, str]:
     """``argmin 1/2 dq' H dq + g' dq`` over the exact set ``cons``.
 
     Args:
         hessian: (6G, 6G) symmetric positive semi-definite ``H``; gradient: (6G,) ``g``.
         cons: the constraint set.
         tighten: margin [m] by which every constraint is tightened.
+        backend: as :class:`ConicQP` (``"clarabel"``, or ``"dense"`` with Clarabel where the dense
+            method does not converge); both at a tolerance of 1e-10.
 
     Returns:
         ``(dq, status)``: ``status`` is ``"ok"``, ``"infeasible"`` (the set is empty; ``dq`` None)
         or the solver's status when it failed (``dq`` None).
     """
     d = cons.d_max
-    x, status = ConicQP(cons, tighten).solve(np.asarray(hessian, float) * d * d, np.asarray(gradient, float) * d)
+    qp = ConicQP(cons, tighten, backend=backend)
+    x, status = qp.solve(np.asarray(hessian, float) * d * d, np.asarray(gradient, float) * d)
     return (None if x is None else x * d), status

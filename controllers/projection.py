@@ -2,7 +2,7 @@
 
 The set is the intersection of the step sets (weighted-norm ball and rotation bound per gripper),
 the collision and link half-spaces and the stretching cones: all cones, so the projection is one
-exact conic QP (:func:`controllers.conic.solve_qp`, Clarabel). Before that QP, two exact shortcuts:
+exact conic QP (:func:`controllers.conic.solve_qp`, dense backend). Before that QP, two exact shortcuts:
 a point's projection onto a superset of the set that lands in the set is the set's projection, so
 the projection onto the step sets alone (:meth:`StepBound.project`) and onto the linear rows alone
 (:func:`_row_projection`) are tried first. :func:`outer_infeasible` is an independent check with OSQP
@@ -42,7 +42,9 @@ def project(y: np.ndarray, constraints: ConstraintSet) -> tuple[np.ndarray, bool
     if rows is not None:
         return rows, True
     metric = np.tile(step.scale**2, constraints.num_grippers)
-    x, status = solve_qp(np.diag(metric), -metric * y, constraints)
+    # The dense interior-point method (Clarabel where it does not converge): a fresh Clarabel
+    # problem per projection cost 1-4 ms (setup, patterns), most of a controller call that needed one.
+    x, status = solve_qp(np.diag(metric), -metric * y, constraints, backend="dense")
     if x is None or not constraints.feasible(x):
         return np.zeros_like(y), False
     return x, True
