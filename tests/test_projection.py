@@ -71,3 +71,20 @@ def test_the_row_shortcut_is_feasible_and_never_farther_than_the_conic_qp():
                 assert _distance(cons, x, reference) <= 1e-3 * scene.d_max
                 np.testing.assert_array_equal(project(y, cons)[0], x)
     assert used >= 5  # the shortcut answered often enough to be tested
+
+
+def test_no_motion_is_admitted_exactly_when_the_set_holds_it():
+    scene, observations = rollout_states("rope", "wrapping_cylinder")
+    rng = np.random.default_rng(4)
+    seen = set()
+    for obs in observations:
+        for _ in range(6):
+            o = dict(obs)
+            o["stretch_ratio"] = np.float64(scene.gamma_s + rng.choice([-0.05, 0.03]))
+            # Grippers inside or outside l_c (a collision row asking to back off, or not).
+            o["gripper_obstacle_distance"] = 0.023 + rng.uniform(-0.004, 0.004, scene.num_grippers)
+            cons = build_constraints(scene, o, 0.023, 0.4, stretching=PARAMS)
+            zero = np.zeros(6 * scene.num_grippers)
+            assert cons.admits_no_motion() == cons.feasible(zero)
+            seen.add(cons.admits_no_motion())
+    assert seen == {True, False}
