@@ -68,17 +68,19 @@ def constraint_margins(c, d_max, weight2, max_rotation, normal, rhs, rows, rows_
 @numba.njit(cache=True)
 def conic_matrix(normal, rhs, rows, rows_rhs, cone_gripper, cone_map, cone_axis, cone_cos, step_a, step_b,
                  tighten, d, a, b):
-    """The rows of :func:`controllers.conic.conic_rows` written into ``a`` (m, 6G), ``b`` (m,) (``a``
-    zero on entry), in its order: the linear rows (collision (G), then ``rows`` (R), then the cones
-    of half-angle 90 degrees as ``u . v >= 0``), the step blocks ``step_a``, ``step_b``, then one
-    SOC(4) ``[u . v ; c' v]`` per other cone (``c' = c (1 + 1e-6)``), every row tightened by
-    ``tighten`` [m] and scaled to metres (``d`` the step bound) as that function does."""
+    """The rows of :func:`controllers.conic.conic_rows` written into ``a`` (m, 6G), ``b`` (m,), in its
+    order: the linear rows (collision (G), then ``rows`` (R), then the cones of half-angle 90 degrees
+    as ``u . v >= 0``), the step blocks ``step_a``, ``step_b``, then one SOC(4) ``[u . v ; c' v]``
+    per other cone (``c' = c (1 + 1e-6)``), every row tightened by ``tighten`` [m] and scaled to
+    metres (``d`` the step bound). The same numbers as stacking the NumPy blocks, zeros' signs
+    included (a negated block's zeros are -0.0)."""
     num_g = normal.shape[0]
     n = 6 * num_g
     lin = 0
     for g in range(num_g):
-        for k in range(3):
-            a[lin, 6 * g + k] = -normal[g, k] * d
+        for c in range(n):
+            value = normal[g, c - 6 * g] if 6 * g <= c < 6 * g + 3 else 0.0
+            a[lin, c] = -value * d
         b[lin] = (-(rhs[g] + tighten) / d) * d
         lin += 1
     for r in range(rows.shape[0]):
@@ -88,10 +90,7 @@ def conic_matrix(normal, rhs, rows, rows_rhs, cone_gripper, cone_map, cone_axis,
         lin += 1
     for j in range(cone_gripper.size):
         if cone_cos[j] <= 0.0:
-            g = cone_gripper[j]
-            for c in range(6):
-                a[lin, 6 * g + c] = -(cone_axis[j, 0] * cone_map[j, 0, c] + cone_axis[j, 1] * cone_map[j, 1, c]
-                                      + cone_axis[j, 2] * cone_map[j, 2, c]) * d
+            _axis_row(cone_gripper[j], cone_map[j], cone_axis[j], d, a[lin])
             b[lin] = (-(0.0 + tighten) / d) * d
             lin += 1
     o = lin
@@ -103,10 +102,22 @@ def conic_matrix(normal, rhs, rows, rows_rhs, cone_gripper, cone_map, cone_axis,
     for j in range(cone_gripper.size):
         if cone_cos[j] > 0.0:
             g = cone_gripper[j]
+            _axis_row(g, cone_map[j], cone_axis[j], d, a[o])
             scale = -cone_cos[j] * (1.0 + 1e-6)
-            for c in range(6):
-                a[o, 6 * g + c] = -(cone_axis[j, 0] * cone_map[j, 0, c] + cone_axis[j, 1] * cone_map[j, 1, c]
-                                    + cone_axis[j, 2] * cone_map[j, 2, c]) * d
-                for k in range(3):
-                    a[o + 1 + k, 6 * g + c] = (scale * cone_map[j, k, c]) * d
+            for k in range(3):
+                for c in range(n):
+                    value = cone_map[j, k, c - 6 * g] if 6 * g <= c < 6 * g + 6 else 0.0
+                    a[o + 1 + k, c] = (scale * value) * d
             o += 4
+
+
+@numba.njit(cache=True)
+def _axis_row(g, motion_map, axis, d, out):
+    """``out = -(axis . M) d`` with ``M`` the (3, 6G) motion map of gripper ``g``'s point (zero off its
+    block, so -0.0 there)."""
+    for c in range(out.size):
+        if 6 * g <= c < 6 * g + 6:
+            k = c - 6 * g
+            out[c] = -(axis[0] * motion_map[0, k] + axis[1] * motion_map[1, k] + axis[2] * motion_map[2, k]) * d
+        else:
+            out[c] = -0.0 * d
