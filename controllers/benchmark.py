@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from controllers.base import Controller, ControllerInfo
-from controllers.conic import solve_qp
+from controllers.conic import BACKENDS, solve_qp
 from controllers.constraints import ConstraintSet, point_motion_map
 from controllers.models import DiminishingRigidity
 from controllers.problem import gripper_rotations
@@ -61,6 +61,9 @@ class BenchmarkController(Controller):
                 ``J^T W J`` is below ``lambda_floor``: ``(lambda_target - lambda_min) I``.
             solve: ``"constrained"`` (the least squares minimised over the step set, exactly) or
                 ``"clamp"`` (solved unconstrained, then clamped into the step set).
+            qp_backend: the constrained solve's conic solver, ``"clarabel"`` (default: the results
+                reported were measured with it) or ``"dense"`` (:mod:`controllers.dense_conic`, the
+                same minimiser to its tolerance, without Clarabel's setup on every call).
         """
 
         k_t: float | None = None
@@ -69,10 +72,13 @@ class BenchmarkController(Controller):
         lambda_floor: float = 1.1e-4
         lambda_target: float = 1.4e-4
         solve: str = "constrained"
+        qp_backend: str = "clarabel"
 
         def __post_init__(self) -> None:
             if self.solve not in ("constrained", "clamp"):
                 raise ValueError(f"solve must be 'constrained' or 'clamp', got {self.solve!r}")
+            if self.qp_backend not in BACKENDS:
+                raise ValueError(f"qp_backend must be one of {', '.join(map(repr, BACKENDS))}, got {self.qp_backend!r}")
             for name in ("k_t", "k_r", "k_c"):
                 value = getattr(self, name)
                 if value is not None and not (np.isfinite(value) and value >= 0):
@@ -117,7 +123,8 @@ class BenchmarkController(Controller):
         b = jtw @ delta.ravel()
         dq = None
         if self.config.solve == "constrained":
-            dq, _ = solve_qp(2.0 * a, -2.0 * b, ConstraintSet.step_only(scene.num_grippers, scene.step_bound))
+            dq, _ = solve_qp(2.0 * a, -2.0 * b, ConstraintSet.step_only(scene.num_grippers, scene.step_bound),
+                             backend=self.config.qp_backend)
         if dq is None:  # "clamp", or the conic solve failed (never seen): the authors' other path
             dq = scene.step_bound.clip(np.linalg.solve(a, b))
         dq = self._avoid_obstacles(dq, observation)

@@ -100,6 +100,22 @@ def test_config_checks_the_backend():
         controllers.make("dirigid", qp_backend="osqp")
     with pytest.raises(ValueError, match="backend must be one of"):
         ConicQP(build_constraints(*_one_state(), L_C, S_S), backend="mosek")
+    with pytest.raises(ValueError, match="qp_backend must be one of"):
+        controllers.make("benchmark", qp_backend="osqp")
+
+
+def test_the_benchmark_takes_the_same_steps_with_the_dense_solver():
+    # Its step-set least squares (a strictly convex QP over the balls): one minimiser, so the two
+    # solvers agree to their tolerance, from the same observations.
+    for domain, task in (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole")):
+        scene, states = rollout_states(domain, task)
+        sent = {}
+        for backend in ("clarabel", "dense"):
+            ctrl = controllers.make("benchmark", qp_backend=backend)
+            ctrl.reset(scene)
+            sent[backend] = np.array([ctrl(dict(o)) for o in states])
+        np.testing.assert_allclose(sent["dense"], sent["clarabel"], rtol=0, atol=5e-6)  # micrometres
+        assert np.abs(sent["dense"]).max() > 1e-3  # they moved
 
 
 def _one_state():

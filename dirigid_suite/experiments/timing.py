@@ -27,6 +27,7 @@ from dirigid_suite.rollout import run_episode
 # Label -> (registered controller, config overrides).
 BENCH_SPECS = {
     "benchmark": ("benchmark", {}),
+    "benchmark_dense": ("benchmark", {"qp_backend": "dense"}),  # its step-set solve without Clarabel's setup
     "dirigid": ("dirigid", {}),
     "dirigid_ipopt": ("dirigid", {"solver": "ipopt"}),
     "dirigid_cone": ("dirigid", dict(PAPER_OPTIONS)),  # the paper's controller
