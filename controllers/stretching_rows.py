@@ -52,8 +52,10 @@ final error +- standard error): 16.2 +- 2.0 with them, 11.5 +- 1.4 with the pape
 gamma_s + 0.05. So it is which motions the rows forbid, not the stretch they allow, that costs cover
 (measured with the subproblems solved by Clarabel). On ``rope.matching_zig_path`` (subproblems by
 the dense interior-point method) the rows hold the rope at most at 1.049-1.069 where the paper's
-controller pulls it to 1.08-1.11 (gamma_s 1.1), and the mean final error is 0.057 against 0.039 m
-over seeds 0-29 (x1.47). Seeds 0-9, mean final error (default 0.064, cone-only 0.019): the paper's
+controller pulls it to 1.08-1.11 (gamma_s 1.1), and the mean final error is 0.053 against 0.044 m
+over seeds 0-29 (x1.21, bootstrap 95% interval x0.89-x1.63; x1.47 measured one round before, with
+commands equal to rounding). Measured then, seeds 0-9, mean final error (default 0.064, cone-only
+0.019): the paper's
 cones instead of the rows with the damping and trust region kept 0.037, ``pair_count=0`` 0.049,
 ``path_margin`` 0.03 / 0.02 0.062 / 0.074, no anchors (``anchor_distance=0``) 0.080: the pair
 rows of the most strained pairs are most of the brake, neither the path rows' margin nor the
