@@ -1,9 +1,11 @@
 """Controller time per call (the paper's Table I).
 
 For each of the four control tasks, one benchmark rollout of ``--states`` observations is recorded
-and ``benchmark``, ``dirigid`` (Gauss-Newton), ``dirigid_ipopt``, ``dirigid_cone`` (the paper's
-cone-only constraints), ``dirigid_clarabel`` (the subproblems solved by Clarabel instead of the dense
-interior-point method) and ``dirigid_pgd`` are timed on every one of them, interleaved call by
+and ``benchmark``, ``benchmark_dense`` (its step-set solve by the dense interior-point method
+instead of a fresh Clarabel problem), ``dirigid`` (Gauss-Newton), ``dirigid_ipopt``, ``dirigid_cone``
+(the paper's cone-only constraints), ``dirigid_clarabel`` (the subproblems solved by Clarabel instead
+of the dense interior-point method), ``dirigid_python_loop`` (the Gauss-Newton loop run from Python
+on the CasADi residual) and ``dirigid_pgd`` are timed on every one of them, interleaved call by
 call, next to the paper's values (34-236 ms per call for its method on a desktop i7). How:
 :mod:`dirigid_suite.experiments.timing`.
 

@@ -95,12 +95,13 @@ def plot_bench(tasks: dict, path: pathlib.Path) -> None:
     fig, ax = figures.subplots(9, 4.2)
     width = 0.8 / (len(BENCH_CONTROLLERS) + 2)
     x = np.arange(len(names))
-    colors = {"benchmark": "tab:red", "dirigid": "tab:blue", "dirigid_ipopt": "tab:purple", "dirigid_cone": "tab:cyan",
-              "dirigid_pgd": "tab:green", "dirigid_clarabel": "tab:olive"}
+    colors = {"benchmark": "tab:red", "benchmark_dense": "tab:pink", "dirigid": "tab:blue",
+              "dirigid_ipopt": "tab:purple", "dirigid_cone": "tab:cyan", "dirigid_pgd": "tab:green",
+              "dirigid_clarabel": "tab:olive", "dirigid_python_loop": "tab:gray"}
     for j, c in enumerate(BENCH_CONTROLLERS):
         mean = [tasks[n]["controllers"][c]["mean_ms"] for n in names]
         p95 = [tasks[n]["controllers"][c]["p95_ms"] for n in names]
-        ax.bar(x + j * width, mean, width, color=colors[c], label=f"{c} (bar: mean)")
+        ax.bar(x + j * width, mean, width, color=colors.get(c, f"C{j % 10}"), label=f"{c} (bar: mean)")
         ax.plot(x + j * width, p95, "k_", ms=12, mew=1.5, label="p95" if j == 0 else None)
     k = len(BENCH_CONTROLLERS)
     for j, (key, color) in enumerate((("benchmark", "#f0b0b0"), ("new_method", "0.7"))):
