@@ -84,9 +84,7 @@ def conic_matrix(cons: ConstraintSet, tighten: float = 1e-9) -> tuple[np.ndarray
     (:func:`controllers.constraint_kernels.conic_matrix`)."""
     d = cons.d_max
     num_g = cons.num_grippers
-    rows, rows_rhs = cons._extra
-    normal, rhs = cons._collision
-    cone_gripper, cone_map, cone_axis, cone_cos = cons._cone_arrays
+    normal, rhs, rows, rows_rhs, cone_gripper, cone_map, cone_axis, cone_cos = cons.packed()
     socs = int(np.count_nonzero(cone_cos > 0.0))
     num_lin = num_g + len(rows_rhs) + len(cone_cos) - socs
     step_a, step_b, _ = _step_rows(num_g, cons.step, tighten)

@@ -108,6 +108,12 @@ class ConstraintSet:
         rows, the link rows, then the stretching rows."""
         return self._linear
 
+    def packed(self) -> tuple[np.ndarray, ...]:
+        """The set's rows as the compiled loops take them (read-only, built once per set): collision
+        normals (G, 3) and right-hand sides (G,), the link and stretching rows (R, 6G) and theirs (R,),
+        the cones' gripper (C,), motion map (C, 3, 6), axis (C, 3) and cos_half (C,)."""
+        return (*self._collision, *self._extra, *self._cone_arrays)
+
     def admits_no_motion(self, tol: float = 1e-9) -> bool:
         """``feasible(0)`` for a fraction of its cost: no motion meets the step bound and every cone
         (apex at 0), so only the linear rows ``a . dq >= b`` can exclude it (``b <= tol``)."""
@@ -125,9 +131,7 @@ class ConstraintSet:
         compiled loop (:func:`controllers.constraint_kernels.constraint_margins`)."""
         c = np.ascontiguousarray(np.asarray(dq, float).reshape(self.num_grippers, 6))
         step = self.step
-        rows, rows_rhs = self._extra
-        return constraint_margins(c, step.d_max, step.rotation_weight**2, step.max_rotation, self._collision[0],
-                                  self._collision[1], rows, rows_rhs, *self._cone_arrays)
+        return constraint_margins(c, step.d_max, step.rotation_weight**2, step.max_rotation, *self.packed())
 
     def feasible(self, dq: np.ndarray, tol: float = 1e-9) -> bool:
         """Whether every violation is at most ``tol``. ``max(x, 0) <= tol`` is ``x <= tol`` for ``tol

@@ -278,33 +278,32 @@ class DirigidController(Controller):
         active = np.flatnonzero(problem.weight > 0)
         q, _ = point_parameters(problem, observation, self.scene, d, cfg.plane_range, active)
         q[:, -1] /= _objective_scale(problem)  # f = 1 at no motion: the conic solver sees numbers of order one
-        self._points, self._d, self._evals = q, d, 0
         previous = self._previous
-        iters = 0
+        iters = evals = 0
         # feasible_set's relaxations, in its order: the first set that holds the previous command or
         # whose first subproblem is not empty (only an infeasible start can meet an empty set). The
         # first subproblem's answer replaces an infeasible start: no separate projection.
         for level, cons in full.relaxations():
             qp, status = self._qps.get(cons), level
             prev_ok = cons.feasible(previous)
-            run = self._gauss_newton(qp, previous / d, prev_ok)
-            iters += run.iterations
+            run = self._gauss_newton(qp, q, d, previous / d, prev_ok)
+            iters, evals = iters + run.iterations, evals + run.evals
             if run.status != "infeasible":
                 break
         if run.status != "ok" and not prev_ok:
             # The conic solver failed before reaching the set: start again from feasible_set's projection.
             cons, warm, status = feasible_set(previous, cons)
             qp, prev_ok = self._qps.get(cons), False
-            run = self._gauss_newton(qp, warm / d, cons.feasible(warm))
-            iters += run.iterations
+            run = self._gauss_newton(qp, q, d, warm / d, cons.feasible(warm))
+            iters, evals = iters + run.iterations, evals + run.evals
         if run.status != "ok":
             status = f"gauss_newton: {run.status}"
             self._failures += 1
         best = run
         if self._wants_zero_start(run, previous):
             zero = np.zeros_like(previous)
-            again = self._gauss_newton(qp, zero, cons.admits_no_motion())
-            iters += again.iterations
+            again = self._gauss_newton(qp, q, d, zero, cons.admits_no_motion())
+            iters, evals = iters + again.iterations, evals + again.evals
             if again.status == "ok" and (best.status != "ok" or again.f < best.f):
                 best = again
         candidates = [previous] if prev_ok else []
@@ -313,16 +312,15 @@ class DirigidController(Controller):
             if not cons.feasible(x):  # the solver's tolerance beyond the tightening: repair exactly
                 x, ok = project(x, cons)
                 if not ok:
-                    return cons, candidates, iters, self._evals, status
+                    return cons, candidates, iters, evals, status
             candidates.insert(0, x)
-        return cons, candidates, iters, self._evals, status
+        return cons, candidates, iters, evals, status
 
-    def _gauss_newton(self, qp: ConicQP, x0: np.ndarray, feasible: bool):
-        """One Gauss-Newton run on this call's points (``self._points``): the compiled loop with the
-        dense backend (``compiled_loop``), else, or where a dense subproblem does not converge, the
-        Python loop on the CasADi residual."""
+    def _gauss_newton(self, qp: ConicQP, q: np.ndarray, d: float, x0: np.ndarray, feasible: bool):
+        """One Gauss-Newton run on the points' parameters ``q`` at step bound ``d`` [m]: the compiled
+        loop with the dense backend (``compiled_loop``), else, or where a dense subproblem does not
+        converge, the Python loop on the CasADi residual."""
         cfg = self.config
-        q, d = self._points, self._d
         run = None
         if cfg.compiled_loop and qp.backend == "dense":
             run = qp.gauss_newton(q, d, x0, feasible, cfg.gn_max_iter, cfg.gn_rtol)
@@ -334,7 +332,6 @@ class DirigidController(Controller):
                 residual.set_params(q, d)
             run = gauss_newton(residual, qp.solve, x0, feasible, max_iter=cfg.gn_max_iter, rtol=cfg.gn_rtol,
                                lower_bound=qp.lower_bound, refit_bound=qp.refit_lower_bound)
-        self._evals += run.evals
         return run
 
     def _wants_zero_start(self, run, previous: np.ndarray) -> bool:
