@@ -168,6 +168,11 @@ def _csc_template(rows: np.ndarray, indptr: np.ndarray, shape: tuple, key: tuple
     return out
 
 
+# Proofs of emptiness kept per constraint structure, tried before the interior-point method spends
+# 5-10 iterations finding a new one (see ConicQP.still_empty).
+FARKAS_KEPT = 4
+
+
 class ConicQP:
     """``min 1/2 x' P x + q' x`` over the exact set of a :class:`ConstraintSet`, in ``x = dq / d_max``,
     by the dense interior-point method (``backend="dense"``, the rows as a dense ``A``) or on one
@@ -205,7 +210,7 @@ class ConicQP:
         # The dual that last proved this structure's set empty (dense backend), tried on new data
         # first: measured, a relaxation's full set stays empty for runs of states, and the old proof
         # mostly still holds, where the interior-point method needs 5-10 iterations to find a new one.
-        self._farkas = None
+        self._farkas: list[np.ndarray] = []  # most recent first, at most FARKAS_KEPT
 
     def _layout(self) -> None:
         """Where the blocks of :func:`conic_rows` sit, for :meth:`lower_bound`."""
@@ -274,13 +279,12 @@ class ConicQP:
             self.solves += 1
             self.iterations += iterations
             if status == dense_conic.SOLVED:
-                self._farkas = None
                 # Views with NumPy's own float64 descriptor (Numba's arrays carry an equal one of
                 # their own, which np.asarray(..., float) then wraps in a new view further down).
                 self._z = np.asarray(z, float)
                 return np.asarray(x, float), "ok"
             if status == dense_conic.INFEASIBLE:
-                self._farkas = np.asarray(z, float)
+                self._keep_proof(z)
                 return None, "infeasible"
             self.fallbacks += 1  # not converged: Clarabel decides
             if self._a_values is None:
@@ -345,15 +349,25 @@ class ConicQP:
         self.iterations += iterations
         if has_z:
             self._z = np.asarray(z, float)
-        self._farkas = np.asarray(farkas, float) if status == gn_kernels.INFEASIBLE else None
+        if status == gn_kernels.INFEASIBLE:
+            self._keep_proof(farkas)
         return GaussNewtonResult(np.asarray(x, float), float(f), int(solves), int(evals),
                                  "infeasible" if status == gn_kernels.INFEASIBLE else "ok")
 
     def still_empty(self) -> bool:
-        """Whether the dual that last proved this structure's set empty still proves the current one
-        empty (:func:`controllers.dense_conic.certifies_empty`); False without one."""
-        return self._farkas is not None and bool(dense_conic.certifies_empty(
-            self._a, self._b, self._farkas, self.structure[1], self._sizes, self.size // 6))
+        """Whether one of the duals that proved this structure's set empty on earlier data proves the
+        current one empty (:func:`controllers.dense_conic.certifies_empty`, a proof that holds is a
+        proof); False without one. The one that holds moves to the front."""
+        for k, proof in enumerate(self._farkas):
+            if dense_conic.certifies_empty(self._a, self._b, proof, self.structure[1], self._sizes, self.size // 6):
+                if k:
+                    self._farkas.insert(0, self._farkas.pop(k))
+                return True
+        return False
+
+    def _keep_proof(self, farkas: np.ndarray) -> None:
+        self._farkas.insert(0, np.asarray(farkas, float))
+        del self._farkas[FARKAS_KEPT:]
 
     def lower_bound(self, p: np.ndarray, q: np.ndarray) -> float:
         """A lower bound on ``min 1/2 x' P x + q' x`` over the (tightened) set, without a solve.

@@ -158,22 +158,10 @@ class ConstraintSet:
         """Names of the constraints active (tight within ``tol``: margin >= -tol) at ``dq``, in
         :meth:`violation`'s order: ``step{g}``, ``rotation{g}``, ``collision{g}``, ``link{r}``, the
         stretching rows as ``{kind}{r}``, ``cone{g}{k}``."""
-        num_g, num_l = self.num_grippers, len(self.link_rhs)
         kinds = () if self.stretch is None else self.stretch.kind
-        rows = 3 * num_g + num_l + len(kinds)
-        names = []
-        for i in np.flatnonzero(self.margins(dq) >= -tol).tolist():
-            if i < 3 * num_g:
-                names.append(("step", "rotation", "collision")[i // num_g] + str(i % num_g))
-            elif i < 3 * num_g + num_l:
-                names.append(f"link{i - 3 * num_g}")
-            elif i < rows:
-                r = i - 3 * num_g - num_l
-                names.append(f"{kinds[r]}{r}")
-            else:
-                k = self.cones[i - rows]
-                names.append(f"cone{k.gripper}{k.other}")
-        return tuple(names)
+        names = _constraint_names(self.num_grippers, len(self.link_rhs), kinds,
+                                  tuple((k.gripper, k.other) for k in self.cones))
+        return tuple(names[i] for i in np.flatnonzero(self.margins(dq) >= -tol).tolist())
 
     @classmethod
     def step_only(cls, num_grippers: int, step: StepBound) -> ConstraintSet:
@@ -182,7 +170,21 @@ class ConstraintSet:
 
     def without_cones(self) -> ConstraintSet:
         """The same set with the stretching cones and rows dropped (step bound and collision only)."""
-        return dataclasses.replace(self, cones=(), stretch=None)
+        return self._replace(cones=(), stretch=None)
+
+    def _replace(self, **changes) -> ConstraintSet:
+        """``dataclasses.replace(self, **changes)``, keeping the cached arrays that do not depend on
+        the changed fields (the relaxations of one state share most of them: measured, rebuilding
+        them was 30-50 us of a cloth call that relaxed its set)."""
+        out = dataclasses.replace(self, **changes)
+        cached = self.__dict__
+        keep = {"_collision": ("collision_normal", "collision_rhs"), "_cone_arrays": ("cones",),
+                "_extra": ("link_rows", "link_rhs", "stretch"),
+                "_linear": ("collision_normal", "collision_rhs", "link_rows", "link_rhs", "stretch")}
+        for name, fields in keep.items():
+            if name in cached and not any(f in changes for f in fields):
+                out.__dict__[name] = cached[name]
+        return out
 
     def relaxations(self):
         """``(status, set)`` from the full set to the safety rows alone, in the order a controller
@@ -204,20 +206,20 @@ class ConstraintSet:
         st = self.stretch
         if st is not None and len(st.rhs):
             if self.cones:
-                yield "cones relaxed, stretching rows kept", dataclasses.replace(self, cones=())
-            yield "stretching rows at no predicted growth", dataclasses.replace(
-                self, stretch=dataclasses.replace(st, rhs=np.minimum(st.rhs, 0.0)))
+                yield "cones relaxed, stretching rows kept", self._replace(cones=())
+            yield "stretching rows at no predicted growth", self._replace(
+                stretch=dataclasses.replace(st, rhs=np.minimum(st.rhs, 0.0)))
             growing = st.rhs > 0
             only = dataclasses.replace(st, rows=st.rows[growing], rhs=np.zeros(int(growing.sum())),
                                        kind=tuple(k for k, g in zip(st.kind, growing, strict=True) if g),
                                        pairs=None if st.pairs is None else st.pairs[growing])
             if growing.any():
-                yield "only the growing stretching rows", dataclasses.replace(self, stretch=only)
+                yield "only the growing stretching rows", self._replace(stretch=only)
             if self.cones:
-                yield "stretching rows relaxed", dataclasses.replace(self, stretch=None)
+                yield "stretching rows relaxed", self._replace(stretch=None)
                 if growing.any():
                     yield ("cones relaxed, growing stretching rows kept (infeasible with collision and step bound)",
-                           dataclasses.replace(self, cones=(), stretch=only))
+                           self._replace(cones=(), stretch=only))
         yield "cones relaxed (infeasible with collision and step bound)", self.without_cones()
 
     def polyhedral(self, sides: int = 8, inner: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -238,6 +240,18 @@ class ConstraintSet:
                 rows.append(row)
                 rhs.append(0.0)
         return np.array(rows), np.array(rhs)
+
+
+@functools.lru_cache(maxsize=256)
+def _constraint_names(num_g: int, num_l: int, kinds: tuple[str, ...],
+                      cones: tuple[tuple[int, int], ...]) -> tuple[str, ...]:
+    """The names :meth:`ConstraintSet.active` gives each margin, in :meth:`ConstraintSet.violation`'s
+    order, for a set of this structure (a few structures per episode: built once each)."""
+    names = [f"{kind}{g}" for kind in ("step", "rotation", "collision") for g in range(num_g)]
+    names += [f"link{r}" for r in range(num_l)]
+    names += [f"{kind}{r}" for r, kind in enumerate(kinds)]
+    names += [f"cone{g}{k}" for g, k in cones]
+    return tuple(names)
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -325,16 +339,10 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
     # off along it, only to stay feasible at no motion.
     rhs = np.where(vector_norms(normal, axis=1) < 0.5, np.minimum(rhs, 0.0), rhs)
     active = float(observation["stretch_ratio"]) > scene.gamma_s
-    cones = []
     pos = observation["gripper_pos"]
+    cones, cone_arrays = ((), None)
     if active:
-        for g, k, i_g, nxt in _stretch_anchors(scene, stretching is not None):
-            t = points[nxt] - points[i_g]
-            norm = math.sqrt(t @ t)  # np.linalg.norm(t) of a vector, bit for bit
-            if norm < 1e-12:
-                continue
-            motion = point_motion_map(points[i_g] - pos[g])
-            cones.append(Cone(g, k, i_g, points[i_g].copy(), t / norm, motion, s_s))
+        cones, cone_arrays = _cones(_stretch_anchors(scene, stretching is not None), points, pos, s_s)
     link_rows, link_rhs = _link_rows(observation, scene.num_grippers, l_c)
     stretch = None
     if stretching is not None:
@@ -345,11 +353,44 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         distance = None if distances is None else distances.dist
         pair = pair_rows(scene, points, pos, distance, d_max, stretching, pair_offsets)
         pair_index = np.zeros((0, 2), np.int64) if pair.pairs is None else pair.pairs
-        pairs = np.vstack([np.full((len(path.rhs), 2), -1, np.int64), pair_index])
-        stretch = StretchRows(np.vstack([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),
+        pairs = np.concatenate([np.full((len(path.rhs), 2), -1, np.int64), pair_index])
+        stretch = StretchRows(np.concatenate([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),
                               path.kind + pair.kind, pairs)
-    return ConstraintSet(scene.num_grippers, step, normal, rhs, tuple(cones), active, link_rows, link_rhs,
-                         stretch)
+    out = ConstraintSet(scene.num_grippers, step, normal, rhs, cones, active, link_rows, link_rhs, stretch)
+    if cone_arrays is not None:
+        out.__dict__["_cone_arrays"] = cone_arrays  # what ConstraintSet._cone_arrays would stack, already stacked
+    return out
+
+
+def _cones(anchors, points: np.ndarray, pos: np.ndarray, s_s: float) -> tuple[tuple[Cone, ...], tuple]:
+    """The stretching cones at ``anchors`` (``_stretch_anchors``' (g, k, I_g, next) tuples) and
+    :attr:`ConstraintSet._cone_arrays` of them, built as stacked arrays (the cones' attributes are
+    read-only views into them): per cone one tangent norm, the rest once for all (a loop building
+    each cone's arrays cost 15 us per cone)."""
+    kept, axes = [], []
+    for anchor in anchors:
+        t = points[anchor[3]] - points[anchor[2]]
+        norm = math.sqrt(t @ t)  # np.linalg.norm(t) of a vector, bit for bit
+        if norm >= 1e-12:
+            kept.append(anchor)
+            axes.append(t / norm)
+    count = len(kept)
+    gripper = np.array([a[0] for a in kept], np.int64)
+    origin = np.asarray(points, float)[[a[2] for a in kept]].reshape(count, 3)
+    lever = origin - np.asarray(pos)[gripper]
+    motion = np.zeros((count, 3, 6))
+    motion[:, [0, 1, 2], [0, 1, 2]] = 1.0
+    motion[:, [0, 1, 2], [3, 4, 5]] = -0.0  # point_motion_map's -skew diagonal
+    x, y, z = lever[:, 0], lever[:, 1], lever[:, 2]
+    motion[:, 0, 4], motion[:, 0, 5] = z, -y
+    motion[:, 1, 3], motion[:, 1, 5] = -z, x
+    motion[:, 2, 3], motion[:, 2, 4] = y, -x
+    axis = np.array(axes, float).reshape(count, 3)
+    cos_half = np.full(count, float(s_s))
+    arrays = tuple(_read_only(a) for a in (gripper, motion, axis, cos_half))
+    origin = _read_only(origin)
+    cones = tuple(Cone(a[0], a[1], a[2], origin[c], axis[c], motion[c], s_s) for c, a in enumerate(kept))
+    return cones, arrays
 
 
 def _link_rows(observation: dict, num_g: int, l_c: float) -> tuple[np.ndarray, np.ndarray]:

@@ -222,7 +222,7 @@ class DirigidController(Controller):
         """The NLP's parameter vector at this state: per-point matrix (column-major) then scene data."""
         # Only points with a positive weight enter the objective: the NLP gets those, in slots
         # padded with zero-weight rows (a few solver sizes, each built once).
-        active = np.flatnonzero(problem.weight > 0)
+        active = problem.active
         q, _ = point_parameters(problem, observation, self.scene, cons.d_max, self.config.plane_range, active)
         num_p = len(problem.weight)
         slots = min(num_p, max(8, 1 << int(np.ceil(np.log2(max(len(active), 1))))))
@@ -275,7 +275,7 @@ class DirigidController(Controller):
         candidates (answer, previous command), iterations, evals, status)."""
         cfg = self.config
         d = full.d_max
-        active = np.flatnonzero(problem.weight > 0)
+        active = problem.active
         q, _ = point_parameters(problem, observation, self.scene, d, cfg.plane_range, active)
         q[:, -1] /= _objective_scale(problem)  # f = 1 at no motion: the conic solver sees numbers of order one
         previous = self._previous
@@ -343,7 +343,7 @@ class DirigidController(Controller):
         subproblems. So ``"auto"`` runs it only when the first run failed.
         """
         policy = self.config.zero_start
-        if policy == "never" or not np.any(previous):
+        if policy == "never" or not previous.any():
             return False
         return policy == "always" or run.status != "ok"
 

@@ -75,7 +75,7 @@ class PairObserver:
         self._last = None
         if self.gain <= 0.0 or stretch is None or stretch.pairs is None:
             return
-        mask = np.array([k == "pair" for k in stretch.kind], bool)
+        mask = stretch.pairs[:, 0] >= 0  # the pair rows (a path row's pair is (-1, -1))
         if not mask.any():
             return
         pairs = stretch.pairs[mask]

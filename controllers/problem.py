@@ -49,6 +49,11 @@ class Problem:
         self.evals = 0
 
     @property
+    def active(self) -> np.ndarray:
+        """(N,) int64, the weighted points (``weight > 0``): the only ones the objective predicts."""
+        return self._active
+
+    @property
     def _active_distances(self):
         """``distances`` of the weighted points only, taken on first use: by then the constraints have
         asked for the nearest obstacles of every point, and the subset inherits those exact distances

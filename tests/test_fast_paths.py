@@ -166,3 +166,33 @@ def test_stacked_lower_bound_equals_the_gathered_formula():
         points = rng.normal(size=(int(rng.integers(1, 300)), 3)) * 0.4
         got, want = bounds.lower_bound(points)[0], _gathered_lower_bound(bounds, points)
         assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_stacked_cones_and_shared_caches_equal_the_sets_own(domain, task):
+    # build_constraints stacks the cones' arrays once, and a relaxation keeps its parent's cached
+    # rows where it did not change them: each equals what the set computes from its own fields,
+    # and each cone's map is point_motion_map's.
+    import dataclasses
+
+    from controllers.motion import point_motion_map
+
+    scene, observations = rollout_states(domain, task)
+    cones = 0
+    for obs in observations:
+        obs = dict(obs, stretch_ratio=np.asarray(scene.gamma_s + 0.05))
+        full = build_constraints(scene, obs, 0.023, 0.4, stretching=StretchRowParams())
+        for k in full.cones:
+            lever = obs["points"][k.point] - obs["gripper_pos"][k.gripper]
+            ref = point_motion_map(lever)
+            assert np.array_equal(k.motion_map, ref) and np.array_equal(np.signbit(k.motion_map), np.signbit(ref))
+            assert np.array_equal(k.origin, obs["points"][k.point])
+        cones += len(full.cones)
+        for _, cons in full.relaxations():
+            fresh = dataclasses.replace(cons)  # no cached arrays: built from the fields
+            for mine, own in zip(cons.packed(), fresh.packed(), strict=True):
+                assert mine.dtype == own.dtype and mine.shape == own.shape
+                assert np.array_equal(mine, own) and np.array_equal(np.signbit(mine), np.signbit(own))
+            assert all(np.array_equal(a, b) for a, b in zip(cons.linear_rows(), fresh.linear_rows(), strict=True))
+    assert cones > 0

@@ -8,7 +8,7 @@ from rollout_states import rollout_states
 from test_gauss_newton import CASES, D_MAX, _random_params, _variants
 
 import controllers
-from controllers.conic import ConicQPCache
+from controllers.conic import FARKAS_KEPT, ConicQPCache
 from controllers.dirigid_residual import ResidualMap, point_parameters
 from controllers.gauss_newton import gauss_newton
 from controllers.gn_kernels import point_residuals
@@ -64,10 +64,10 @@ def test_the_compiled_loop_takes_the_python_loops_iterates():
     runs = 0
     for scene, qp, points, d, start, feasible in _subproblems():
         z_before = None if qp._z is None else qp._z.copy()
-        qp._farkas = None  # both loops find an empty set themselves (the cached proof: below)
+        qp._farkas = []  # both loops find an empty set themselves (the kept proofs: below)
         compiled = qp.gauss_newton(points, d, start, feasible, max_iter=20, rtol=1e-7)
         assert compiled is not None  # the dense method converged on every subproblem here
-        qp._z, qp._farkas = z_before, None  # the Python loop starts from the same dual for its bounds
+        qp._z, qp._farkas = z_before, []  # the Python loop starts from the same dual for its bounds
         residual = ResidualMap(scene.num_grippers, points, d, jit=False)
         python = gauss_newton(residual, qp.solve, start, feasible, max_iter=20, rtol=1e-7,
                               lower_bound=qp.lower_bound, refit_bound=qp.refit_lower_bound)
@@ -102,18 +102,21 @@ def test_the_compiled_loop_needs_the_dense_backend():
     assert isinstance(problem, Problem)
 
 
-def test_a_cached_proof_of_an_empty_set_only_ever_says_empty():
-    # Each subproblem's set with the proof of the last empty one of its structure: where the proof
-    # says empty, a solve from scratch (no proof) finds it empty too; it is tried on every set.
+def test_a_kept_proof_of_an_empty_set_only_ever_says_empty():
+    # Each subproblem's set with the proofs of the earlier empty ones of its structure (kept across
+    # sets that were not empty): where a proof says empty, a solve from scratch (no proof) finds it
+    # empty too; they are tried on every set.
     empty, proved = 0, 0
     for _, qp, points, d, start, feasible in _subproblems():
         claims = qp.still_empty()
-        proof, qp._farkas = qp._farkas, None
+        proofs, qp._farkas = list(qp._farkas), []
         run = qp.gauss_newton(points, d, start, feasible, max_iter=20, rtol=1e-7)
         empty += run.status == "infeasible"
         if claims:
             proved += 1
             assert run.status == "infeasible" and not feasible
-        if run.status != "infeasible":
-            qp._farkas = proof  # keep the old proof for the structure's next set
+        if run.status == "infeasible":
+            qp._farkas = (qp._farkas + proofs)[:FARKAS_KEPT]  # the new proof first, as the solver keeps it
+        else:
+            qp._farkas = proofs  # the old proofs for the structure's next set
     assert empty >= 2 and proved >= 1
