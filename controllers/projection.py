@@ -11,14 +11,13 @@ on an outer polyhedral approximation.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import osqp
 from scipy import sparse
 
 from controllers.conic import solve_qp
 from controllers.constraints import ConstraintSet
+from controllers.projection_kernels import row_projection
 
 
 def project(y: np.ndarray, constraints: ConstraintSet) -> tuple[np.ndarray, bool]:
@@ -29,15 +28,18 @@ def project(y: np.ndarray, constraints: ConstraintSet) -> tuple[np.ndarray, bool
     satisfies the step bound and the cones).
     """
     y = np.asarray(y, float)
-    if constraints.feasible(y, tol=1e-10):
+    margins = constraints.margins(y)
+    if float(margins.max()) <= 1e-10:
         return y.copy(), True
     step = constraints.step
     # The projection onto the step sets alone (exact, per gripper): when that point satisfies the
     # other rows it is also the projection onto the whole set (a superset's projection that lands
-    # in the set is the set's projection). The common case, when only the step bound binds.
-    radial = step.project(y)
-    if constraints.feasible(radial, tol=1e-10):
-        return radial, True
+    # in the set is the set's projection). The common case, when only the step bound binds. A point
+    # inside the step sets is its own projection there, and already failed.
+    if float(margins[: 2 * constraints.num_grippers].max()) > 0.0:
+        radial = step.project(y)
+        if constraints.feasible(radial, tol=1e-10):
+            return radial, True
     rows = _row_projection(y, constraints)
     if rows is not None:
         return rows, True
@@ -69,29 +71,14 @@ def _row_projection(y: np.ndarray, constraints: ConstraintSet, tighten: float = 
     norm's metric ``M``: ``x = y + M^-1 A_S' lam`` with ``(A_S M^-1 A_S') lam = b_S - A_S y``. With
     ``lam >= 0`` and every other row met, that is the KKT point of the projection onto all the rows
     (a superset of the set); if ``x`` also meets the step bound and the cones, it is the set's
-    projection. The rows are aimed at ``b_S + tighten`` [m], as the QP tightens them.
+    projection. The rows are aimed at ``b_S + tighten`` [m], as the QP tightens them. One compiled
+    loop (:func:`controllers.projection_kernels.row_projection`).
     """
-    a, b = constraints.linear_rows()
-    if not len(b):
-        return None
-    violated = np.flatnonzero(a @ y < b)
-    if not 0 < len(violated) <= ROW_SHORTCUT_MAX_ROWS:
-        return None
-    inv_metric = 1.0 / np.tile(constraints.step.scale**2, constraints.num_grippers)
-    for size in range(1, min(ROW_SHORTCUT_MAX_ACTIVE, len(violated)) + 1):
-        for subset in itertools.combinations(violated.tolist(), size):
-            rows = a[list(subset)]
-            scaled = rows * inv_metric
-            try:
-                lam = np.linalg.solve(rows @ scaled.T, b[list(subset)] + tighten - rows @ y)
-            except np.linalg.LinAlgError:  # dependent rows: another subset, or the QP
-                continue
-            if not (lam >= 0.0).all():
-                continue
-            x = y + scaled.T @ lam
-            if constraints.feasible(x, tol=1e-10):
-                return x
-    return None
+    step = constraints.step
+    found, x = row_projection(np.ascontiguousarray(y, float), step.scale**2, tighten, ROW_SHORTCUT_MAX_ROWS,
+                              ROW_SHORTCUT_MAX_ACTIVE, 1e-10, step.d_max, step.rotation_weight**2,
+                              step.max_rotation, *constraints.packed())
+    return np.asarray(x, float) if found else None
 
 
 def outer_infeasible(constraints: ConstraintSet, sides: int = 16) -> bool:

@@ -88,3 +88,52 @@ def test_no_motion_is_admitted_exactly_when_the_set_holds_it():
             assert cons.admits_no_motion() == cons.feasible(zero)
             seen.add(cons.admits_no_motion())
     assert seen == {True, False}
+
+
+def _numpy_row_projection(y, cons, tighten=1e-9, max_rows=4, max_active=3):
+    """The row shortcut as NumPy calls (LAPACK's solve), the formula the compiled loop replaced."""
+    import itertools
+
+    a, b = cons.linear_rows()
+    violated = np.flatnonzero(a @ y < b)
+    if not 0 < len(violated) <= max_rows:
+        return None
+    inv_metric = 1.0 / np.tile(cons.step.scale**2, cons.num_grippers)
+    for size in range(1, min(max_active, len(violated)) + 1):
+        for subset in itertools.combinations(violated.tolist(), size):
+            rows = a[list(subset)]
+            scaled = rows * inv_metric
+            try:
+                lam = np.linalg.solve(rows @ scaled.T, b[list(subset)] + tighten - rows @ y)
+            except np.linalg.LinAlgError:
+                continue
+            if (lam >= 0.0).all() and cons.feasible(y + scaled.T @ lam, tol=1e-10):
+                return y + scaled.T @ lam
+    return None
+
+
+def test_the_compiled_row_shortcut_is_the_numpy_formula():
+    # Random points against sets whose rows ask for motion (one to four violated): the same answer,
+    # or none, as the NumPy formula, to rounding.
+    rng = np.random.default_rng(11)
+    answered = declined = 0
+    for domain, task in (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole")):
+        scene, observations = rollout_states(domain, task)
+        for obs in observations[1:]:
+            taut = dict(obs, stretch_ratio=np.float64(scene.gamma_s + 0.03))
+            full = build_constraints(scene, taut, 0.023, 0.4, stretching=PARAMS)
+            st = full.stretch
+            for _ in range(12):
+                ask = rng.choice(len(st.rhs), size=rng.integers(1, min(5, len(st.rhs)) + 1), replace=False)
+                rhs = st.rhs.copy()
+                rhs[ask] = rng.uniform(0.02, 0.6, len(ask)) * scene.d_max * np.linalg.norm(st.rows[ask], axis=1)
+                cons = dataclasses.replace(full, stretch=dataclasses.replace(st, rhs=rhs))
+                y = rng.normal(size=6 * scene.num_grippers) * scene.d_max * rng.uniform(0.0, 0.5)
+                mine, ref = _row_projection(y, cons), _numpy_row_projection(y, cons)
+                assert (mine is None) == (ref is None)
+                if ref is None:
+                    declined += 1
+                    continue
+                answered += 1
+                np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-15 * scene.d_max)
+    assert answered >= 20 and declined >= 20
