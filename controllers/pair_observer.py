@@ -30,8 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.motion import vector_norms
-from dirigid_suite.transforms import world_rotation_between
+from controllers.observer_kernels import pair_lengths, prediction_errors
 
 EXECUTED_TOL = 1e-9  # [m, rad]: grippers within this of the command sent moved by it
 
@@ -58,14 +57,12 @@ class PairObserver:
         if self._last is None:
             return None
         pairs, rows, before, dq, pos, quat = self._last
-        p = np.asarray(observation["points"], float)
-        after = vector_norms(p[pairs[:, 1]] - p[pairs[:, 0]], axis=1)
-        moved = _gripper_motion(pos, quat, observation)
-        if np.abs(moved - dq).max(initial=0.0) > EXECUTED_TOL:
-            dq = moved
-        error = (after - before) + rows @ dq  # observed dl - predicted dl, the prediction being -a . dq
+        points = np.ascontiguousarray(observation["points"], float)
+        error = prediction_errors(points, pairs, before, rows, dq, pos, quat,
+                                  np.ascontiguousarray(observation["gripper_pos"], float),
+                                  np.ascontiguousarray(observation["gripper_quat"], float), EXECUTED_TOL)
         n = self.num_points
-        return {int(i) * n + int(j): self.gain * float(e)
+        return {i * n + j: self.gain * e
                 for (i, j), e in zip(pairs.tolist(), error.tolist(), strict=True) if e > 0.0}
 
     def record(self, stretch, observation: dict, dq: np.ndarray) -> None:
@@ -78,16 +75,7 @@ class PairObserver:
         mask = stretch.pairs[:, 0] >= 0  # the pair rows (a path row's pair is (-1, -1))
         if not mask.any():
             return
-        pairs = stretch.pairs[mask]
-        p = np.asarray(observation["points"], float)
-        before = vector_norms(p[pairs[:, 1]] - p[pairs[:, 0]], axis=1)
-        self._last = (pairs, stretch.rows[mask].copy(), before, np.asarray(dq, float).copy(),
+        pairs = np.ascontiguousarray(stretch.pairs[mask])
+        before = pair_lengths(np.ascontiguousarray(observation["points"], float), pairs)
+        self._last = (pairs, np.ascontiguousarray(stretch.rows[mask]), before, np.array(dq, float),
                       np.array(observation["gripper_pos"], float), np.array(observation["gripper_quat"], float))
-
-
-def _gripper_motion(pos: np.ndarray, quat: np.ndarray, observation: dict) -> np.ndarray:
-    """(6G,) the grippers' motion from poses ``pos`` (G, 3) [m], ``quat`` (G, 4) wxyz to those of
-    ``observation``: per gripper the origin's displacement [m] and the world-frame rotation [rad]."""
-    dx = np.asarray(observation["gripper_pos"], float) - pos
-    dth = world_rotation_between(quat, observation["gripper_quat"])
-    return np.hstack([dx, dth]).ravel()

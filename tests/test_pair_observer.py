@@ -125,3 +125,19 @@ def test_relaxed_sets_keep_each_row_with_its_pair():
         st = relaxed.stretch
         if isinstance(st, StretchRows) and st.pairs is not None:
             assert len(st.pairs) == len(st.rhs) == len(st.kind)
+
+
+def test_the_compiled_motion_and_lengths_are_the_numpy_formulas():
+    from controllers.observer_kernels import gripper_motion, pair_lengths
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        g = int(rng.integers(1, 4))
+        q0, q1 = rng.normal(size=(g, 4)), rng.normal(size=(g, 4))
+        p0, p1 = rng.normal(size=(g, 3)), rng.normal(size=(g, 3))
+        expected = np.hstack([p1 - p0, world_rotation_between(q0, q1)]).ravel()
+        np.testing.assert_allclose(gripper_motion(p0, q0, p1, q1), expected, rtol=1e-13, atol=1e-15)
+        points = rng.normal(size=(20, 3))
+        pairs = np.sort(rng.choice(20, size=(7, 2), replace=True), axis=1).astype(np.int64)
+        lengths = vector_norms(points[pairs[:, 1]] - points[pairs[:, 0]], axis=1)
+        np.testing.assert_array_equal(pair_lengths(points, pairs), lengths)  # the same sum, bit for bit
