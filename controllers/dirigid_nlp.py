@@ -369,10 +369,18 @@ class DirigidController(Controller):
             candidates = [np.zeros(self.scene.action_size)]
             status = "no feasible command found; sent no motion"
             self._failures += 1
-        values = problem.objective_batch(np.array(candidates))
-        best = int(np.argmin(values))
-        dq = self._damper(candidates[best], cons, taut)
-        objective = float(values[best]) if dq is candidates[best] else problem.objective(dq)
+        # The damping of the first candidate (the solver's answer, mostly the best) is scored with
+        # the candidates: one model evaluation instead of a second call (45-60 us on a taut rope).
+        damped, scale = self._damper.propose(candidates[0], cons, taut)
+        extra = [] if damped is candidates[0] else [damped]
+        values = problem.objective_batch(np.array(candidates + extra))
+        best = int(np.argmin(values[: len(candidates)]))
+        if best == 0:
+            dq, objective = damped, float(values[-1] if extra else values[0])
+        else:
+            dq, scale = self._damper.propose(candidates[best], cons, taut)
+            objective = float(values[best]) if dq is candidates[best] else problem.objective(dq)
+        self._damper.commit(dq, scale)
         self._previous = dq
         self._observer.record(full.stretch, observation, dq)
         self.last_info = ControllerInfo(

@@ -26,11 +26,10 @@ end turns back on 73-86% of its steps): the zig path's mean final error went fro
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from controllers.projection import project
+from controllers.reversal_kernels import scaled_norms_and_cosines
 
 
 class ReversalDamper:
@@ -50,51 +49,40 @@ class ReversalDamper:
 
     def __call__(self, dq: np.ndarray, cons, taut: bool = True) -> np.ndarray:
         """The command to send instead of ``dq`` ((6G,)), feasible for ``cons``; a reversal counts
-        only when ``taut``."""
-        out = dq
+        only when ``taut``. Remembered as sent: :meth:`propose` then :meth:`commit`."""
+        out, scale = self.propose(dq, cons, taut)
+        self.commit(out, scale)
+        return out
+
+    def propose(self, dq: np.ndarray, cons, taut: bool = True) -> tuple[np.ndarray, float]:
+        """``(command, step scale)`` that :meth:`__call__` would send and keep for ``dq``, without
+        changing the damper (a caller may weigh several commands first). The command is ``dq``
+        itself (the same object) when it is not damped."""
+        out, scale = dq, self.scale
         if self.shrink < 1.0 and self.previous is not None:
             step = cons.step
-            norms, prev, cos = _scaled_norms_and_cosines(dq, self.previous, step.scale)
+            norms, prev, cos = scaled_norms_and_cosines(np.ascontiguousarray(dq, float), self.previous, step.scale)
             # Only a full-step reversal counts (both commands over half the bound): small corrections
             # near a goal turn back too, and damping them stalled the last centimetres of a task.
             big = 0.5 * step.d_max
-            floor = big * self.scale
-            turned = taut and any(c < -0.5 and a > big and b > floor for c, a, b in zip(cos, norms, prev, strict=True))
-            self.scale = self.scale * self.shrink if turned else min(1.0, self.scale / self.shrink)
-            if self.scale < 1.0:
-                limit = self.scale * step.d_max
-                factor = np.minimum(1.0, limit / np.maximum(np.array(norms), 1e-300))
+            floor = big * scale
+            turned = taut and bool(np.any((cos < -0.5) & (norms > big) & (prev > floor)))
+            scale = scale * self.shrink if turned else min(1.0, scale / self.shrink)
+            if scale < 1.0:
+                limit = scale * step.d_max
+                factor = np.minimum(1.0, limit / np.maximum(norms, 1e-300))
                 candidate = (dq.reshape(-1, 6) * factor[:, None]).ravel()
                 if cons.feasible(candidate):
                     out = candidate
                 else:
                     least, ok = project(np.zeros_like(dq), cons)
                     if ok:
-                        candidate = least + self.scale * (dq - least)
+                        candidate = least + scale * (dq - least)
                         if cons.feasible(candidate):
                             out = candidate
+        return out, scale
+
+    def commit(self, out: np.ndarray, scale: float) -> None:
+        """Remember ``out`` as sent and ``scale`` as the step scale (a :meth:`propose` answer)."""
+        self.scale = scale
         self.previous = out
-        return out
-
-
-def _scaled_norms_and_cosines(dq: np.ndarray, previous: np.ndarray, scale: np.ndarray) -> tuple[list, list, list]:
-    """Per gripper, in the step norm's metric (``z = dq_g * scale``): ``|z|``, ``|z_prev|`` and the
-    cosine between them, as Python floats (G is 1-3: NumPy's per-call overhead would be most of the
-    cost). The sums run in the order of the NumPy expressions they replace, so the numbers are the
-    same: squares left to right (``np.add.reduce``), products by even then odd lanes (``np.einsum``)."""
-    s = scale.tolist()
-    a_all, b_all = dq.tolist(), previous.tolist()
-    norms, prev, cos = [], [], []
-    for g in range(len(a_all) // 6):
-        a = [x * w for x, w in zip(a_all[6 * g : 6 * g + 6], s, strict=True)]
-        b = [x * w for x, w in zip(b_all[6 * g : 6 * g + 6], s, strict=True)]
-        na, nb = a[0] * a[0], b[0] * b[0]
-        for k in range(1, 6):
-            na += a[k] * a[k]
-            nb += b[k] * b[k]
-        na, nb = math.sqrt(na), math.sqrt(nb)
-        dot = ((a[0] * b[0] + a[2] * b[2]) + a[4] * b[4]) + ((a[1] * b[1] + a[3] * b[3]) + a[5] * b[5])
-        norms.append(na)
-        prev.append(nb)
-        cos.append(dot / max(na * nb, 1e-300))
-    return norms, prev, cos

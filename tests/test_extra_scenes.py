@@ -51,6 +51,25 @@ def test_reversal_damper_halves_full_steps_that_turn_back_and_keeps_the_set():
     assert np.allclose(ReversalDamper(1.0)(-forth, cons), -forth)  # off
 
 
+def test_a_damper_proposal_changes_nothing_until_committed():
+    from controllers.constraints import ConstraintSet
+    from controllers.reversal import ReversalDamper
+
+    cons = ConstraintSet.step_only(1, StepBound(0.01))
+    forth = np.array([0.01, 0, 0, 0, 0, 0])
+    damper, twin = ReversalDamper(0.5), ReversalDamper(0.5)
+    damper(forth, cons), twin(forth, cons)
+    for _ in range(3):  # proposals for other commands leave the damper as it was
+        out, scale = damper.propose(-forth, cons)
+        assert np.allclose(out, -0.5 * forth) and scale == 0.5 and damper.scale == 1.0
+        assert damper.propose(0.1 * forth, cons)[0] is not None and np.array_equal(damper.previous, forth)
+    damper.commit(out, scale)
+    assert np.array_equal(twin(-forth, cons), out) and (twin.scale, twin.previous.tolist()) == (0.5, out.tolist())
+    assert damper.propose(0.3 * forth, cons)[0] is not None
+    undamped = 0.003 * np.array([0, 1.0, 0, 0, 0, 0])
+    assert ReversalDamper(1.0).propose(undamped, cons)[0] is undamped  # not damped: the same object
+
+
 def test_reversal_damper_counts_reversals_only_while_the_object_is_taut():
     from controllers.constraints import ConstraintSet
     from controllers.reversal import ReversalDamper
