@@ -121,3 +121,36 @@ def _axis_row(g, motion_map, axis, d, out):
             out[c] = -(axis[0] * motion_map[0, k] + axis[1] * motion_map[1, k] + axis[2] * motion_map[2, k]) * d
         else:
             out[c] = -0.0 * d
+
+
+@numba.njit(cache=True)
+def cone_arrays(points, gripper_pos, anchor_gripper, anchor_point, anchor_next):
+    """The stretching cones at the anchors ``(g, I_g, next)`` (A,) each: ``(kept, gripper, motion map,
+    axis, origin)``, the anchors whose tangent ``p_next - p_Ig`` is longer than 1e-12 m (K,) and
+    per kept one its gripper (K,), ``[I, -skew(p_Ig - x_g)]`` (K, 3, 6) (the rotation block's
+    diagonal -0.0, as negating ``skew`` gives), the unit tangent (K, 3) and ``p_Ig`` (K, 3)."""
+    count = anchor_gripper.size
+    kept = np.empty(count, np.int64)
+    gripper = np.empty(count, np.int64)
+    motion = np.zeros((count, 3, 6))
+    axis = np.empty((count, 3))
+    origin = np.empty((count, 3))
+    k = 0
+    for c in range(count):
+        i, j, g = anchor_point[c], anchor_next[c], anchor_gripper[c]
+        t0, t1, t2 = points[j, 0] - points[i, 0], points[j, 1] - points[i, 1], points[j, 2] - points[i, 2]
+        norm = math.sqrt((t0 * t0 + t1 * t1) + t2 * t2)
+        if norm < 1e-12:
+            continue
+        x, y, z = points[i, 0] - gripper_pos[g, 0], points[i, 1] - gripper_pos[g, 1], points[i, 2] - gripper_pos[g, 2]
+        m = motion[k]
+        m[0, 0], m[1, 1], m[2, 2] = 1.0, 1.0, 1.0
+        m[0, 3], m[1, 4], m[2, 5] = -0.0, -0.0, -0.0
+        m[0, 4], m[0, 5] = z, -y
+        m[1, 3], m[1, 5] = -z, x
+        m[2, 3], m[2, 4] = y, -x
+        axis[k, 0], axis[k, 1], axis[k, 2] = t0 / norm, t1 / norm, t2 / norm
+        origin[k, 0], origin[k, 1], origin[k, 2] = points[i, 0], points[i, 1], points[i, 2]
+        kept[k], gripper[k] = c, g
+        k += 1
+    return kept[:k], gripper[:k], motion[:k], axis[:k], origin[:k]

@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 
 import numpy as np
 
-from controllers.constraint_kernels import constraint_margins
+from controllers.constraint_kernels import cone_arrays, constraint_margins
 from controllers.motion import point_motion_map, skew, vector_norms
 from controllers.rest_paths import grasp_pairs
 from controllers.stretching_rows import StretchRowParams, StretchRows, pair_rows, path_rows
@@ -364,33 +363,24 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
 
 def _cones(anchors, points: np.ndarray, pos: np.ndarray, s_s: float) -> tuple[tuple[Cone, ...], tuple]:
     """The stretching cones at ``anchors`` (``_stretch_anchors``' (g, k, I_g, next) tuples) and
-    :attr:`ConstraintSet._cone_arrays` of them, built as stacked arrays (the cones' attributes are
-    read-only views into them): per cone one tangent norm, the rest once for all (a loop building
-    each cone's arrays cost 15 us per cone)."""
-    kept, axes = [], []
-    for anchor in anchors:
-        t = points[anchor[3]] - points[anchor[2]]
-        norm = math.sqrt(t @ t)  # np.linalg.norm(t) of a vector, bit for bit
-        if norm >= 1e-12:
-            kept.append(anchor)
-            axes.append(t / norm)
-    count = len(kept)
-    gripper = np.array([a[0] for a in kept], np.int64)
-    origin = np.asarray(points, float)[[a[2] for a in kept]].reshape(count, 3)
-    lever = origin - np.asarray(pos)[gripper]
-    motion = np.zeros((count, 3, 6))
-    motion[:, [0, 1, 2], [0, 1, 2]] = 1.0
-    motion[:, [0, 1, 2], [3, 4, 5]] = -0.0  # point_motion_map's -skew diagonal
-    x, y, z = lever[:, 0], lever[:, 1], lever[:, 2]
-    motion[:, 0, 4], motion[:, 0, 5] = z, -y
-    motion[:, 1, 3], motion[:, 1, 5] = -z, x
-    motion[:, 2, 3], motion[:, 2, 4] = y, -x
-    axis = np.array(axes, float).reshape(count, 3)
-    cos_half = np.full(count, float(s_s))
-    arrays = tuple(_read_only(a) for a in (gripper, motion, axis, cos_half))
-    origin = _read_only(origin)
-    cones = tuple(Cone(a[0], a[1], a[2], origin[c], axis[c], motion[c], s_s) for c, a in enumerate(kept))
-    return cones, arrays
+    :attr:`ConstraintSet._cone_arrays` of them, built by one compiled loop
+    (:func:`controllers.constraint_kernels.cone_arrays`; the cones' attributes are read-only views
+    into its arrays): as NumPy calls, 15 us per cone."""
+    gripper_of, at, toward = _anchor_index(anchors)
+    kept, gripper, motion, axis, origin = cone_arrays(np.ascontiguousarray(points, float),
+                                                      np.ascontiguousarray(pos, float), gripper_of, at, toward)
+    cos_half = np.full(len(kept), float(s_s))
+    for a in (gripper, motion, axis, cos_half, origin):
+        a.flags.writeable = False  # shared by the cones and the set's cache
+    cones = tuple(Cone(anchors[c][0], anchors[c][1], anchors[c][2], origin[r], axis[r], motion[r], s_s)
+                  for r, c in enumerate(kept.tolist()))
+    return cones, (gripper, motion, axis, cos_half)
+
+
+@functools.lru_cache(maxsize=64)
+def _anchor_index(anchors: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A,) int64 each: the anchors' grippers, points ``I_g`` and next vertices (static per scene)."""
+    return tuple(np.array([a[k] for a in anchors], np.int64).reshape(len(anchors)) for k in (0, 2, 3))
 
 
 def _link_rows(observation: dict, num_g: int, l_c: float) -> tuple[np.ndarray, np.ndarray]:
