@@ -287,3 +287,72 @@ def path_row(points, gripper_pos, path, g, k, rest_length, own_stretch, gamma, k
     stretch = length / rest_length if own_stretch else gamma
     want = kappa * length * (stretch - gamma_t) / stretch
     return True, row, (cap if cap < want else want)
+
+
+PAIRS_OK, PAIRS_NONE, PAIRS_TIE = 0, 1, 2
+
+
+@numba.njit(cache=True)
+def pair_rows_all(points, gripper_pos, count, inv_rho, one_end_keys, pair_keys, distance, has_distance,
+                  anchor_distance, free, rest_geodesic, held, safe_rho, inv, inv_sum, theta, w_r, nearest, any_held,
+                  held_theta, rho_near, spanned, k_D, pair_follow, kappa, gamma_t, cap, off_keys, off_values,
+                  observe_cap):
+    """:func:`controllers.stretching_rows.pair_rows` in one call: the pairs
+    (:func:`controllers.stretching_rows.strained_pairs`), the anchors, :func:`pair_row_values`, the
+    observer's corrections and the rows the grippers cannot change dropped.
+
+    Args:
+        count: the most strained pairs wanted; inv_rho, one_end_keys, pair_keys: the topology's
+            (condensed ``1 / rho``, the keys ``i P + j`` of the one-end-grasped edges and of every pair).
+        distance, has_distance: (P,) the points' obstacle distances [m] (unused without obstacles);
+            anchor_distance, free: anchors are free points nearer than this.
+        rest_geodesic ... cap: as :func:`pair_row_values`.
+        off_keys, off_values: sorted keys ``i P + j`` and their corrections [m]; observe_cap:
+            ``OBSERVE_CAP * d_max``.
+
+    Returns:
+        ``(status, rows, rhs, pairs)``: :data:`PAIRS_TIE` when the strain cut is a tie (or a point is
+        not finite: the caller's NumPy path decides which pairs then), :data:`PAIRS_NONE` when there
+        is no pair at all, else :data:`PAIRS_OK`.
+    """
+    num_p, n = points.shape[0], 6 * gripper_pos.shape[0]
+    if count <= 0:
+        extra = one_end_keys[:0].copy()
+    elif count < inv_rho.size:
+        _, most, unique = strain_top(np.ascontiguousarray(points.T), inv_rho, count)
+        if not unique:
+            return PAIRS_TIE, np.empty((0, n)), np.empty(0), np.empty((0, 2), np.int64)
+        extra = np.empty(count, np.int64)
+        for k in range(count):
+            extra[k] = pair_keys[most[k]]
+    else:
+        extra = pair_keys.copy()
+    pairs = merged_pairs(one_end_keys, extra, num_p)
+    if pairs.shape[0] == 0:
+        return PAIRS_NONE, np.empty((0, n)), np.empty(0), pairs
+    anchors = np.zeros(num_p, np.bool_)
+    if has_distance:
+        for p in range(num_p):
+            anchors[p] = distance[p] < anchor_distance and free[p]
+    anchored = np.flatnonzero(anchors)
+    rows, rhs, block = pair_row_values(points, gripper_pos, pairs, anchors, anchored, rest_geodesic, held, safe_rho,
+                                       inv, inv_sum, theta, w_r, nearest, any_held, held_theta, rho_near, spanned,
+                                       k_D, pair_follow, kappa, gamma_t, cap)
+    if off_keys.size:
+        for r in range(pairs.shape[0]):
+            key = pairs[r, 0] * num_p + pairs[r, 1]
+            at = np.searchsorted(off_keys, key)
+            if at < off_keys.size and off_keys[at] == key and off_values[at] != 0.0:
+                # Python's max(rhs, min(rhs + off, cap)), the same comparisons.
+                raised, limit = rhs[r] + off_values[at], observe_cap * block[r]
+                low = limit if limit < raised else raised
+                if low > rhs[r]:
+                    rhs[r] = low
+    kept = 0
+    for r in range(pairs.shape[0]):
+        if block[r] > 1e-9:  # a pair the grippers cannot change gets no row
+            if kept != r:
+                rows[kept] = rows[r]
+                rhs[kept], pairs[kept, 0], pairs[kept, 1] = rhs[r], pairs[r, 0], pairs[r, 1]
+            kept += 1
+    return PAIRS_OK, rows[:kept].copy(), rhs[:kept].copy(), pairs[:kept].copy()

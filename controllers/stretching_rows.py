@@ -380,10 +380,38 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
     those nearer than ``anchor_distance`` to an obstacle and not grasped), ``e`` the unit vector from
     ``p_i`` to ``p_j`` and ``l`` its length: the predicted ``dl = e . (w_j D_j - w_i D_i) dq = -a . dq``,
     where the end farther from every grasp lags (``w = pair_follow``: friction, mass) and the other
-    follows the model (``w = 1``). Computed by :func:`controllers.stretching_kernels.pair_row_values`.
+    follows the model (``w = 1``). Computed in one call by
+    :func:`controllers.stretching_kernels.pair_rows_all` (its parts, step by step, where the strain
+    cut is a tie: :func:`_pair_rows_numpy`).
     """
     top = _topology(scene)
     points = np.asarray(points, float)
+    static = _motion_static(scene, params.k_r)
+    keys = np.array(sorted(offsets), np.int64) if offsets else _NO_KEYS
+    values = np.array([offsets[k] for k in keys.tolist()], float) if offsets else _NO_VALUES
+    has_distance = obstacle_distance is not None
+    status, rows, rhs, pairs = kernels.pair_rows_all(
+        np.ascontiguousarray(points), np.ascontiguousarray(gripper_pos, float), int(params.pair_count),
+        top["inv_rho"], top["one_end_keys"], top["pair_keys"],
+        np.ascontiguousarray(obstacle_distance, float) if has_distance else _NO_VALUES, has_distance,
+        params.anchor_distance, top["free"], scene.rest_geodesic, static["held"], static["safe_rho"], static["inv"],
+        static["inv_sum"], static["theta"], static["w_r"], static["nearest"], static["any_held"],
+        static["held_theta"], top["rho_near"], top["spanned"], params.k_D, params.pair_follow, params.kappa,
+        scene.gamma_s - params.pair_margin, params.pair_cap * d_max, keys, values, OBSERVE_CAP * d_max)
+    if status == kernels.PAIRS_OK:
+        return StretchRows(rows, rhs, ("pair",) * len(rhs), pairs)
+    if status == kernels.PAIRS_NONE:
+        return StretchRows.empty(scene.num_grippers)
+    return _pair_rows_numpy(scene, points, gripper_pos, obstacle_distance, d_max, params, offsets)
+
+
+_NO_KEYS, _NO_VALUES = np.zeros(0, np.int64), np.zeros(0)
+
+
+def _pair_rows_numpy(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
+                     d_max: float, params: StretchRowParams, offsets: dict | None = None) -> StretchRows:
+    """:func:`pair_rows` step by step (a tie at the strain cut: ``np.argpartition`` picks the pairs)."""
+    top = _topology(scene)
     pairs = strained_pairs(scene, points, params.pair_count)
     if len(pairs) == 0:
         return StretchRows.empty(scene.num_grippers)
@@ -400,11 +428,14 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
         params.kappa,
         scene.gamma_s - params.pair_margin, params.pair_cap * d_max)
     if offsets:
-        n = scene.num_points
-        for r, (i, j) in enumerate(pairs):
-            off = offsets.get(int(i) * n + int(j))
+        # On Python floats: the same numbers as on NumPy's scalars, without their per-operation cost.
+        n, cap = scene.num_points, OBSERVE_CAP * d_max
+        values, blocks = rhs.tolist(), block.tolist()
+        for r, (i, j) in enumerate(pairs.tolist()):
+            off = offsets.get(i * n + j)
             if off:
-                rhs[r] = max(rhs[r], min(rhs[r] + off, OBSERVE_CAP * d_max * block[r]))
+                values[r] = max(values[r], min(values[r] + off, cap * blocks[r]))
+        rhs = np.array(values)
     # A pair the grippers cannot change (both ends held by one gripper, or both anchored) gets no row.
     keep = block > 1e-9
     if not keep.all():
