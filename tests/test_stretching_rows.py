@@ -167,3 +167,26 @@ def test_a_rope_between_two_grippers_has_no_lag_and_a_lone_gripper_keeps_it():
         as_model = pair_rows(sc, points, pos, None, sc.d_max, dataclasses.replace(PARAMS, pair_follow=1.0))
         assert len(lagging.rhs) > 0
         assert (lagging.rows.shape != as_model.rows.shape or not np.array_equal(lagging.rows, as_model.rows)) == changes
+
+
+@pytest.mark.parametrize("domain,task", [("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole")])
+def test_pair_rows_in_one_call_are_the_step_by_step_rows(domain, task):
+    # The compiled pair_rows against its parts called one by one (the NumPy path), with and without
+    # the observer's corrections (some rows raised to their cap): the same rows, bit for bit.
+    from rollout_states import rollout_states
+
+    from controllers.stretching_rows import _pair_rows_numpy
+
+    scene, observations = rollout_states(domain, task)
+    params, rng = StretchRowParams(), np.random.default_rng(5)
+    for obs in observations:
+        points = np.asarray(obs["points"], float)
+        dist = scene.obstacle_set.distances(points).dist
+        base = _pair_rows_numpy(scene, points, obs["gripper_pos"], dist, scene.d_max, params)
+        keys = [int(i) * scene.num_points + int(j) for i, j in base.pairs]
+        offsets = {k: float(rng.choice([0.0, 1e-5, 1.0])) for k in keys[::2]}
+        for off in (None, offsets):
+            mine = pair_rows(scene, points, obs["gripper_pos"], dist, scene.d_max, params, off)
+            ref = _pair_rows_numpy(scene, points, obs["gripper_pos"], dist, scene.d_max, params, off)
+            assert mine.kind == ref.kind and np.array_equal(mine.pairs, ref.pairs)
+            assert np.array_equal(mine.rows, ref.rows) and np.array_equal(mine.rhs, ref.rhs)
