@@ -350,7 +350,8 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         if distances is None and scene.obstacles:
             distances = scene.obstacle_set.distances(points)
         distance = None if distances is None else distances.dist
-        pair = pair_rows(scene, points, pos, distance, d_max, stretching, pair_offsets)
+        slack = gamma <= scene.gamma_s - stretching.path_margin  # as the controllers' taut()
+        pair = pair_rows(scene, points, pos, distance, d_max, stretching, pair_offsets, slack)
         pair_index = np.zeros((0, 2), np.int64) if pair.pairs is None else pair.pairs
         pairs = np.concatenate([np.full((len(path.rhs), 2), -1, np.int64), pair_index])
         stretch = StretchRows(np.concatenate([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),

@@ -46,6 +46,8 @@ class DirigidParams:
         path_stretch: the stretch the path rows compare with their ``gamma_t``, ``"path"`` (the
             path's own, default) or ``"object"`` (the object's gamma; see
             :mod:`controllers.stretching_rows`).
+        slack_rope_pairs: whether a rope's pairs between two grippers keep their pair rows while the
+            object is slack (default False; :class:`~controllers.stretching_rows.StretchRowParams`).
         pair_observe: beyond the paper (:mod:`controllers.pair_observer`): while the object is taut,
             each pair row's right-hand side gains this fraction of how much its pair lengthened
             beyond the row's prediction on the last step (0: off). Measured at 1 (seeds 0-9): the
@@ -85,6 +87,7 @@ class DirigidParams:
     anchor_distance: float = StretchRowParams.anchor_distance
     pair_follow: float = StretchRowParams.pair_follow
     path_stretch: str = StretchRowParams.path_stretch
+    slack_rope_pairs: bool = StretchRowParams.slack_rope_pairs
     pair_observe: float = 1.0
     reversal_shrink: float = 0.5
     trust_shrink: float = 0.5
@@ -138,7 +141,7 @@ class DirigidParams:
             return None
         return StretchRowParams(self.kappa, self.path_margin, self.path_cap, self.pair_count, self.pair_margin,
                                 self.pair_cap, self.anchor_distance, self.pair_follow, self.k_D, self.k_r,
-                                self.path_stretch)
+                                self.path_stretch, self.slack_rope_pairs)
 
 
 def gradient_descent(problem: Problem, constraints, start: np.ndarray, iterations: int, fd_step: float,

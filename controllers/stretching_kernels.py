@@ -296,7 +296,7 @@ PAIRS_OK, PAIRS_NONE, PAIRS_TIE = 0, 1, 2
 def pair_rows_all(points, gripper_pos, count, inv_rho, one_end_keys, pair_keys, distance, has_distance,
                   anchor_distance, free, rest_geodesic, held, safe_rho, inv, inv_sum, theta, w_r, nearest, any_held,
                   held_theta, rho_near, spanned, k_D, pair_follow, kappa, gamma_t, cap, off_keys, off_values,
-                  observe_cap):
+                  observe_cap, drop_spanned):
     """:func:`controllers.stretching_rows.pair_rows` in one call: the pairs
     (:func:`controllers.stretching_rows.strained_pairs`), the anchors, :func:`pair_row_values`, the
     observer's corrections and the rows the grippers cannot change dropped.
@@ -309,6 +309,8 @@ def pair_rows_all(points, gripper_pos, count, inv_rho, one_end_keys, pair_keys, 
         rest_geodesic ... cap: as :func:`pair_row_values`.
         off_keys, off_values: sorted keys ``i P + j`` and their corrections [m]; observe_cap:
             ``OBSERVE_CAP * d_max``.
+        drop_spanned: no row for a pair whose both ends are ``spanned`` (a slack rope between two
+            grippers).
 
     Returns:
         ``(status, rows, rhs, pairs)``: :data:`PAIRS_TIE` when the strain cut is a tie (or a point is
@@ -350,6 +352,8 @@ def pair_rows_all(points, gripper_pos, count, inv_rho, one_end_keys, pair_keys, 
                     rhs[r] = low
     kept = 0
     for r in range(pairs.shape[0]):
+        if drop_spanned and spanned[pairs[r, 0]] and spanned[pairs[r, 1]]:
+            continue
         if block[r] > 1e-9:  # a pair the grippers cannot change gets no row
             if kept != r:
                 rows[kept] = rows[r]

@@ -145,6 +145,16 @@ class StretchRowParams:
         k_D, k_r: the directional-rigidity gains of the linearised model.
         path_stretch: the stretch a path row compares with ``gamma_t``: ``"path"``, the path's own
             ``L / L_0`` (``L_0`` its rest length), or ``"object"``, the object's gamma (module docstring).
+        slack_rope_pairs: whether a rope's pairs between two grippers keep their pair rows while
+            the object is slack (gamma at most the path rows' ``gamma_t``). Default False: the path
+            row between the grippers bounds how far a pull lengthens them, and on a slack rope the
+            pair rows of its short edges (an allowance of 0.7 mm per step for a 2 cm edge at
+            gamma 1.02) bound the pull the model predicts to stretch them while the rope only
+            straightens: measured on ``rope.matching_zig_path`` seed 3, the rows were met at their
+            bound on 244 of 550 steps and the grippers turned at the rotation bound on 370 (the
+            cone-only controller on 80), circling at an error of 0.07-0.15 m. Off while slack (seeds
+            0-9, mean final error): see the README's zig path paragraph. Cloth and a rope held by
+            one gripper have no such pairs.
     """
 
     kappa: float = 0.5
@@ -158,6 +168,7 @@ class StretchRowParams:
     k_D: float = 10.0
     k_r: float = 20.0
     path_stretch: str = "path"
+    slack_rope_pairs: bool = False
 
     def __post_init__(self) -> None:
         check_path_stretch(self.path_stretch)
@@ -368,13 +379,16 @@ def _most_strained(strain: np.ndarray, count: int) -> np.ndarray:
 
 
 def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
-              d_max: float, params: StretchRowParams, offsets: dict | None = None) -> StretchRows:
+              d_max: float, params: StretchRowParams, offsets: dict | None = None, slack: bool = False) -> StretchRows:
     """Pair rows on the model-predicted change of the most strained pair lengths (module docstring).
 
     ``obstacle_distance``: (P,) signed distance of every point to the nearest (inflated) obstacle
     [m], or None without obstacles. ``offsets``: ``{i P + j: correction [m]}``
     (:meth:`controllers.pair_observer.PairObserver.offsets`), added to those pairs' right-hand
-    sides, up to ``OBSERVE_CAP * d_max * sum_g |a_g|``.
+    sides, up to ``OBSERVE_CAP * d_max * sum_g |a_g|``. ``slack``: the object is slack (gamma at
+    most the path rows' ``gamma_t``): then a rope's pairs between two grippers get no row unless
+    ``params.slack_rope_pairs`` (the path row between the grippers bounds their pull; see
+    :class:`StretchRowParams`).
 
     With ``D_i`` the linearised model's motion of point ``i`` (:func:`linear_motion`, the anchors
     those nearer than ``anchor_distance`` to an obstacle and not grasped), ``e`` the unit vector from
@@ -397,19 +411,21 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
         params.anchor_distance, top["free"], scene.rest_geodesic, static["held"], static["safe_rho"], static["inv"],
         static["inv_sum"], static["theta"], static["w_r"], static["nearest"], static["any_held"],
         static["held_theta"], top["rho_near"], top["spanned"], params.k_D, params.pair_follow, params.kappa,
-        scene.gamma_s - params.pair_margin, params.pair_cap * d_max, keys, values, OBSERVE_CAP * d_max)
+        scene.gamma_s - params.pair_margin, params.pair_cap * d_max, keys, values, OBSERVE_CAP * d_max,
+        slack and not params.slack_rope_pairs)
     if status == kernels.PAIRS_OK:
         return StretchRows(rows, rhs, ("pair",) * len(rhs), pairs)
     if status == kernels.PAIRS_NONE:
         return StretchRows.empty(scene.num_grippers)
-    return _pair_rows_numpy(scene, points, gripper_pos, obstacle_distance, d_max, params, offsets)
+    return _pair_rows_numpy(scene, points, gripper_pos, obstacle_distance, d_max, params, offsets, slack)
 
 
 _NO_KEYS, _NO_VALUES = np.zeros(0, np.int64), np.zeros(0)
 
 
 def _pair_rows_numpy(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
-                     d_max: float, params: StretchRowParams, offsets: dict | None = None) -> StretchRows:
+                     d_max: float, params: StretchRowParams, offsets: dict | None = None,
+                     slack: bool = False) -> StretchRows:
     """:func:`pair_rows` step by step (a tie at the strain cut: ``np.argpartition`` picks the pairs)."""
     top = _topology(scene)
     pairs = strained_pairs(scene, points, params.pair_count)
@@ -438,6 +454,8 @@ def _pair_rows_numpy(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacl
         rhs = np.array(values)
     # A pair the grippers cannot change (both ends held by one gripper, or both anchored) gets no row.
     keep = block > 1e-9
+    if slack and not params.slack_rope_pairs:
+        keep &= ~(top["spanned"][pairs[:, 0]] & top["spanned"][pairs[:, 1]])
     if not keep.all():
         rows, rhs, pairs = rows[keep], rhs[keep], pairs[keep]
     return StretchRows(rows, rhs, ("pair",) * len(rhs), pairs)

@@ -95,6 +95,28 @@ def test_pair_rows_skip_pairs_held_by_one_gripper_and_ask_to_shorten_only_when_s
     assert np.any(rows.rhs > 0)
 
 
+def test_a_slack_rope_between_two_grippers_keeps_only_its_path_row():
+    # Slack, a rope's pairs between its two grippers get no pair row (the path row bounds their
+    # pull); taut, or with slack_rope_pairs, they keep theirs; a cloth keeps every row either way.
+    scene, obs = _reset("rope", "matching_zig_path")
+    points = np.asarray(obs["points"])
+    taut = pair_rows(scene, points, obs["gripper_pos"], None, scene.d_max, PARAMS)
+    slack = pair_rows(scene, points, obs["gripper_pos"], None, scene.d_max, PARAMS, slack=True)
+    kept = pair_rows(scene, points, obs["gripper_pos"], None, scene.d_max,
+                     dataclasses.replace(PARAMS, slack_rope_pairs=True), slack=True)
+    assert len(taut.rhs) > 0 and len(slack.rhs) == 0
+    assert np.array_equal(kept.rows, taut.rows) and np.array_equal(kept.rhs, taut.rhs)
+    low = dict(obs, stretch_ratio=np.float64(scene.gamma_s - PARAMS.path_margin))
+    high = dict(obs, stretch_ratio=np.float64(scene.gamma_s - PARAMS.path_margin + 1e-6))
+    kinds = [build_constraints(scene, o, 0.023, 0.4, stretching=PARAMS).stretch.kind for o in (low, high)]
+    assert kinds[0] == ("path",) and "pair" in kinds[1]
+    cloth, cobs = _reset("cloth", "passing_single_pole")
+    cpoints = np.asarray(cobs["points"])
+    a = pair_rows(cloth, cpoints, cobs["gripper_pos"], None, cloth.d_max, PARAMS)
+    b = pair_rows(cloth, cpoints, cobs["gripper_pos"], None, cloth.d_max, PARAMS, slack=True)
+    assert len(a.rhs) > 0 and np.array_equal(a.rows, b.rows) and np.array_equal(a.rhs, b.rhs)
+
+
 @pytest.mark.parametrize("name", ["dirigid", "dirigid_pgd"])
 def test_commands_keep_the_rows_or_say_which_were_relaxed(name):
     scene, obs = _reset("rope", "wrapping_cylinder")
