@@ -33,7 +33,10 @@ when one full step pulls again. Two always-on kinds of rows fix that:
   path or held by one of them): that path's row already bounds how far a pull along the rope
   lengthens it, and the lag there braked only the zig path's last corrections
   (:attr:`StretchRowParams.pair_follow`). A cloth keeps the lag on every pair (the sheet beside a
-  path drags on it), and so does a rope held by one gripper (no path row).
+  path drags on it), and so does a rope held by one gripper (no path row). While the object is
+  slack (gamma at most the path rows' ``gamma_t``) those rope pairs between two grippers get no
+  row at all: the path row bounds their pull, and their own rows only braked a slack rope's
+  straightening (:attr:`StretchRowParams.slack_rope_pairs`).
 
 Where the rows fall short, measured (``cloth.passing_single_pole``, MuJoCo 4.2.0): gamma is nearly
 always reached on an edge next to a grasp (the corner edges 1-2 and 18-19: seed 4 at the defaults,
@@ -50,16 +53,12 @@ final error +- standard error): 16.2 +- 2.0 with them, 11.5 +- 1.4 with the pape
 (reversal damping and trust region kept; max gamma 1.30, up to 47% of a run's steps above gamma_s
 + 0.02), 15.2 +- 2.3 for the paper's controller; and 21.7 (seeds 0-9) with the rows and cones at
 gamma_s + 0.05. So it is which motions the rows forbid, not the stretch they allow, that costs cover
-(measured with the subproblems solved by Clarabel). On ``rope.matching_zig_path`` (subproblems by
-the dense interior-point method) the rows hold the rope at most at 1.049-1.069 where the paper's
-controller pulls it to 1.08-1.11 (gamma_s 1.1), and the mean final error is 0.053 against 0.044 m
-over seeds 0-29 (x1.21, bootstrap 95% interval x0.89-x1.63; x1.47 measured one round before, with
-commands equal to rounding). Measured then, seeds 0-9, mean final error (default 0.064, cone-only
-0.019): the paper's
-cones instead of the rows with the damping and trust region kept 0.037, ``pair_count=0`` 0.049,
-``path_margin`` 0.03 / 0.02 0.062 / 0.074, no anchors (``anchor_distance=0``) 0.080: the pair
-rows of the most strained pairs are most of the brake, neither the path rows' margin nor the
-table's contact is.
+(measured with the subproblems solved by Clarabel). On ``rope.matching_zig_path``, with the pair
+rows on a slack rope as well, the rows held the rope at most at 1.049-1.069 where the paper's
+controller pulls it to 1.08-1.11 (gamma_s 1.1), and the mean final error was 0.053 against 0.044 m
+over seeds 0-29 (x1.21): the slack rope's edge rows kept the grippers from the pull along the rope
+and they turned at the rotation bound instead. Without those rows while slack (the default),
+seeds 0-29: 0.040 against 0.044 m, max gamma 1.076-1.104.
 
 Everything here works on the observation and the static scene. The path and pair rows' arithmetic
 runs as loops compiled by Numba (:mod:`controllers.stretching_kernels`), in the order of operations
