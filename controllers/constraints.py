@@ -24,7 +24,7 @@ import numpy as np
 from controllers.constraint_kernels import cone_arrays, constraint_margins
 from controllers.motion import point_motion_map, skew, vector_norms
 from controllers.rest_paths import grasp_pairs
-from controllers.stretching_rows import StretchRowParams, StretchRows, pair_rows, path_rows
+from controllers.stretching_rows import StretchRowParams, StretchRows, is_taut, pair_rows, path_rows
 from dirigid_suite.step_bound import StepBound
 
 __all__ = ["Cone", "ConstraintSet", "build_constraints", "point_motion_map", "skew"]
@@ -350,8 +350,8 @@ def build_constraints(scene, observation: dict, l_c: float, s_s: float,
         if distances is None and scene.obstacles:
             distances = scene.obstacle_set.distances(points)
         distance = None if distances is None else distances.dist
-        slack = gamma <= scene.gamma_s - stretching.path_margin  # as the controllers' taut()
-        pair = pair_rows(scene, points, pos, distance, d_max, stretching, pair_offsets, slack)
+        pair = pair_rows(scene, points, pos, distance, d_max, stretching, pair_offsets,
+                         slack=not is_taut(gamma, scene.gamma_s, stretching.path_margin))
         pair_index = np.zeros((0, 2), np.int64) if pair.pairs is None else pair.pairs
         pairs = np.concatenate([np.full((len(path.rhs), 2), -1, np.int64), pair_index])
         stretch = StretchRows(np.concatenate([path.rows, pair.rows]), np.concatenate([path.rhs, pair.rhs]),

@@ -21,7 +21,7 @@ from controllers.projection import feasible_set, project
 from controllers.registry import register
 from controllers.reversal import ReversalDamper
 from controllers.step_trust import StepTrust
-from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams, check_path_stretch
+from controllers.stretching_rows import STRETCHING_MODES, StretchRowParams, check_path_stretch, is_taut
 from dirigid_suite.step_bound import StepBound
 
 # The paper's cone-only controller as ``make`` overrides: every option beyond the paper off (the
@@ -129,7 +129,7 @@ class DirigidParams:
     def taut(self, scene, observation: dict) -> bool:
         """Whether the object is taut, gamma over ``gamma_s - path_margin`` (the path rows'
         ``gamma_t``): the reversal damping and the trust region act only then."""
-        return float(observation["stretch_ratio"]) > scene.gamma_s - self.path_margin
+        return is_taut(float(observation["stretch_ratio"]), scene.gamma_s, self.path_margin)
 
     def trust(self) -> StepTrust:
         """A fresh trust region on the step bound (per episode)."""

@@ -75,7 +75,7 @@ class PairObserver:
         mask = stretch.pairs[:, 0] >= 0  # the pair rows (a path row's pair is (-1, -1))
         if not mask.any():
             return
-        pairs = np.ascontiguousarray(stretch.pairs[mask])
+        pairs = stretch.pairs[mask]  # boolean indexing: new C-contiguous arrays
         before = pair_lengths(np.ascontiguousarray(observation["points"], float), pairs)
-        self._last = (pairs, np.ascontiguousarray(stretch.rows[mask]), before, np.array(dq, float),
+        self._last = (pairs, stretch.rows[mask], before, np.array(dq, float),
                       np.array(observation["gripper_pos"], float), np.array(observation["gripper_quat"], float))

@@ -422,6 +422,13 @@ def pair_rows(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_dista
 _NO_KEYS, _NO_VALUES = np.zeros(0, np.int64), np.zeros(0)
 
 
+def is_taut(gamma: float, gamma_s: float, path_margin: float) -> bool:
+    """Whether an object at stretch ``gamma`` is taut: over the path rows' ``gamma_t = gamma_s -
+    path_margin``. Below it a rope between two grippers keeps only its path row
+    (:func:`pair_rows`' ``slack``), and the controllers' damping, trust region and observer rest."""
+    return gamma > gamma_s - path_margin
+
+
 def _pair_rows_numpy(scene, points: np.ndarray, gripper_pos: np.ndarray, obstacle_distance: np.ndarray | None,
                      d_max: float, params: StretchRowParams, offsets: dict | None = None,
                      slack: bool = False) -> StretchRows:

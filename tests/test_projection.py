@@ -44,32 +44,37 @@ def test_one_row_asking_for_motion_is_projected_onto_in_closed_form():
     assert _distance(cons, x, np.zeros(n)) <= _distance(cons, _qp_projection(cons, np.zeros(n)), np.zeros(n))
 
 
-def test_the_row_shortcut_is_feasible_and_never_farther_than_the_conic_qp():
-    used = 0
-    rng = np.random.default_rng(7)
+def _asking_sets(rng, trials: int, max_ask: int, ask_range: tuple, y_scale: float):
+    """``(scene, cons, y)``: on the rope wrapping's and the pole's rollout states, stretched (the cones
+    bind), sets where one to ``max_ask`` rows ask for motion (as a stretched path's does), each with
+    a random point ``y`` up to ``y_scale`` step bounds away; ``trials`` per state."""
     for domain, task in (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole")):
         scene, observations = rollout_states(domain, task)
         for obs in observations[1:]:
-            # Stretched: the cones bind, and a few rows ask for motion (as a stretched path's does).
             taut = dict(obs, stretch_ratio=np.float64(scene.gamma_s + 0.03))
             full = build_constraints(scene, taut, 0.023, 0.4, stretching=PARAMS)
             st = full.stretch
-            for _ in range(6):
-                ask = rng.choice(len(st.rhs), size=rng.integers(1, 4), replace=False)
+            for _ in range(trials):
+                ask = rng.choice(len(st.rhs), size=rng.integers(1, min(max_ask, len(st.rhs)) + 1), replace=False)
                 rhs = st.rhs.copy()
-                rhs[ask] = rng.uniform(0.05, 0.4, len(ask)) * scene.d_max * np.linalg.norm(st.rows[ask], axis=1)
+                rhs[ask] = rng.uniform(*ask_range, len(ask)) * scene.d_max * np.linalg.norm(st.rows[ask], axis=1)
                 cons = dataclasses.replace(full, stretch=dataclasses.replace(st, rhs=rhs))
-                y = rng.normal(size=6 * scene.num_grippers) * scene.d_max * rng.uniform(0.0, 0.3)
-                x = _row_projection(y, cons)
-                if x is None:
-                    continue
-                used += 1
-                assert cons.feasible(x, tol=1e-10)
-                reference = _qp_projection(cons, y)
-                assert _distance(cons, x, y) <= _distance(cons, reference, y) + 1e-12
-                # The same point, to the QP's tolerance (in the metric: rotation counts w per rad).
-                assert _distance(cons, x, reference) <= 1e-3 * scene.d_max
-                np.testing.assert_array_equal(project(y, cons)[0], x)
+                yield scene, cons, rng.normal(size=6 * scene.num_grippers) * scene.d_max * rng.uniform(0.0, y_scale)
+
+
+def test_the_row_shortcut_is_feasible_and_never_farther_than_the_conic_qp():
+    used = 0
+    for scene, cons, y in _asking_sets(np.random.default_rng(7), 6, 3, (0.05, 0.4), 0.3):
+        x = _row_projection(y, cons)
+        if x is None:
+            continue
+        used += 1
+        assert cons.feasible(x, tol=1e-10)
+        reference = _qp_projection(cons, y)
+        assert _distance(cons, x, y) <= _distance(cons, reference, y) + 1e-12
+        # The same point, to the QP's tolerance (in the metric: rotation counts w per rad).
+        assert _distance(cons, x, reference) <= 1e-3 * scene.d_max
+        np.testing.assert_array_equal(project(y, cons)[0], x)
     assert used >= 5  # the shortcut answered often enough to be tested
 
 
@@ -115,25 +120,13 @@ def _numpy_row_projection(y, cons, tighten=1e-9, max_rows=4, max_active=3):
 def test_the_compiled_row_shortcut_is_the_numpy_formula():
     # Random points against sets whose rows ask for motion (one to four violated): the same answer,
     # or none, as the NumPy formula, to rounding.
-    rng = np.random.default_rng(11)
     answered = declined = 0
-    for domain, task in (("rope", "wrapping_cylinder"), ("cloth", "passing_single_pole")):
-        scene, observations = rollout_states(domain, task)
-        for obs in observations[1:]:
-            taut = dict(obs, stretch_ratio=np.float64(scene.gamma_s + 0.03))
-            full = build_constraints(scene, taut, 0.023, 0.4, stretching=PARAMS)
-            st = full.stretch
-            for _ in range(12):
-                ask = rng.choice(len(st.rhs), size=rng.integers(1, min(5, len(st.rhs)) + 1), replace=False)
-                rhs = st.rhs.copy()
-                rhs[ask] = rng.uniform(0.02, 0.6, len(ask)) * scene.d_max * np.linalg.norm(st.rows[ask], axis=1)
-                cons = dataclasses.replace(full, stretch=dataclasses.replace(st, rhs=rhs))
-                y = rng.normal(size=6 * scene.num_grippers) * scene.d_max * rng.uniform(0.0, 0.5)
-                mine, ref = _row_projection(y, cons), _numpy_row_projection(y, cons)
-                assert (mine is None) == (ref is None)
-                if ref is None:
-                    declined += 1
-                    continue
-                answered += 1
-                np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-15 * scene.d_max)
+    for scene, cons, y in _asking_sets(np.random.default_rng(11), 12, 5, (0.02, 0.6), 0.5):
+        mine, ref = _row_projection(y, cons), _numpy_row_projection(y, cons)
+        assert (mine is None) == (ref is None)
+        if ref is None:
+            declined += 1
+            continue
+        answered += 1
+        np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-15 * scene.d_max)
     assert answered >= 20 and declined >= 20
